@@ -1,0 +1,33 @@
+"""Small 3-D helpers for the per-cycle hot path (np.cross and np.linalg.norm cost ~10 us each)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_LOWER = np.tril_indices(7, -1)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for two 3-vectors."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
+def norm(v: np.ndarray) -> float:
+    """Euclidean norm of a 3-vector."""
+    return math.sqrt(float(v @ v))
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]x, the matrix with [v]x w = v x w."""
+    return np.array(((0.0, -v[2], v[1]), (v[2], 0.0, -v[0]), (-v[1], v[0], 0.0)))
+
+
+def symmetric_from_upper(matrix: np.ndarray) -> np.ndarray:
+    """Copy of a 7x7 matrix whose upper triangle is valid (pinocchio's crba, computeMinverse)."""
+    full = matrix.copy()
+    full[_LOWER] = full.T[_LOWER]
+    return full

@@ -1,0 +1,68 @@
+"""Tool orientation through the trocar (Eq. 5-6) and the RCM error (Eq. 16)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rcm_surgery.core.geometry import cross, norm, skew
+from rcm_surgery.core.validation import finite_array, rotation_matrix
+
+# Below this |u x u_d| the two directions are treated as parallel (no rotation).
+PARALLEL_TOLERANCE = 1e-12
+# Below this distance between the desired tip and the trocar the desired direction is undefined.
+MIN_TROCAR_DISTANCE_M = 1e-6
+
+
+def tool_alignment_rotation(u: np.ndarray, u_d: np.ndarray) -> np.ndarray:
+    """Eq. 5-6 (corrected): the minimal rotation taking the tool direction u onto u_d.
+
+    Gamma = [(u x u_d)/|u x u_d|]x (Eq. 5; the printed paper has u_d x u, which rotates
+    u_d onto u, REFERENCE.md section 7), theta = atan2(|u x u_d|, u . u_d), and
+    I + Gamma sin(theta) + 2 Gamma^2 sin^2(theta/2) (the bracket of Eq. 6). For
+    theta = pi any axis perpendicular to u is minimal; one is chosen deterministically.
+    """
+    u = u / norm(u)
+    u_d = u_d / norm(u_d)
+    axis = cross(u, u_d)
+    sin_theta = norm(axis)
+    cos_theta = float(u @ u_d)
+    if sin_theta < PARALLEL_TOLERANCE:
+        if cos_theta > 0.0:
+            return np.eye(3)
+        axis = cross(u, np.eye(3)[int(np.argmin(np.abs(u)))])
+        axis = axis / norm(axis)
+        sin_theta = 0.0
+    else:
+        axis = axis / sin_theta
+    theta = math.atan2(sin_theta, cos_theta)
+    gamma = skew(axis)
+    return np.eye(3) + gamma * math.sin(theta) + 2.0 * (gamma @ gamma) * math.sin(theta / 2.0) ** 2
+
+
+def desired_tool_rotation(rotation: object, desired_tip: object, trocar: object) -> np.ndarray:
+    """Eq. 6: R_d = (I + Gamma sin theta + 2 Gamma^2 sin^2(theta/2)) R.
+
+    ``rotation`` is the reference tool rotation R (its z axis is the tool direction u),
+    u_d = X_Pd - P_t. The result's z axis is u_d / |u_d|, so the desired tool axis passes
+    through the trocar, and R_d R^T is the smallest rotation doing so.
+    """
+    rotation = rotation_matrix(rotation, "rotation")
+    desired_tip = finite_array(desired_tip, "desired_tip", (3,))
+    trocar = finite_array(trocar, "trocar", (3,))
+    u_d = desired_tip - trocar
+    if norm(u_d) < MIN_TROCAR_DISTANCE_M:
+        raise ValueError("desired_tip coincides with the trocar: the tool direction is undefined")
+    return tool_alignment_rotation(rotation[:, 2], u_d) @ rotation
+
+
+def rcm_error(trocar: object, tip: object, tool_axis: object) -> float:
+    """Eq. 16: E_Pt = |(P_t - X_P) x u_c|, the distance (m) from the trocar to the tool axis."""
+    trocar = finite_array(trocar, "trocar", (3,))
+    tip = finite_array(tip, "tip", (3,))
+    axis = finite_array(tool_axis, "tool_axis", (3,))
+    length = norm(axis)
+    if length == 0.0:
+        raise ValueError("tool_axis must not be zero")
+    return norm(cross(trocar - tip, axis / length))

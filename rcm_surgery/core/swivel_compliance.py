@@ -1,0 +1,120 @@
+"""The nullspace_controller node's core: swivel-angle null-space compliance (Eq. 11-14)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from rcm_surgery.core.feasible_swivel import SwivelLimits, containing_interval, feasible_swivel_intervals
+from rcm_surgery.core.geometry import symmetric_from_upper
+from rcm_surgery.core.nullspace import (
+    inertia_weighted_projector,
+    nullspace_torque,
+    secondary_task_torque,
+    swivel_virtual_force,
+)
+from rcm_surgery.core.robot_model import RobotModel
+from rcm_surgery.core.swivel import swivel_force_vector, swivel_jacobian, swivel_state
+from rcm_surgery.core.swivel_ik import UnreachableError, state_parameterization
+from rcm_surgery.core.validation import finite_array
+
+
+@dataclass
+class SwivelComplianceParameters:
+    """Parameters of the null-space compliance (paper Sec. 2.3 and 5)."""
+
+    swivel_min: float = -0.6  # psi_min_f, working lower limit (rad)
+    swivel_max: float = 0.6  # psi_max_f, working upper limit (rad)
+    k_psi: float = 150.0  # N/rad (paper)
+    d_psi: float = 5.0  # N s/rad (paper)
+    compliance_enabled: bool = True  # False: F_psi_z = 0 (Experiment 1 after 105 s)
+    use_feasible_range: bool = True  # clamp the working limits into the feasible interval
+    feasible_margin: float = 0.05  # rad kept between working and feasible limits
+
+    def validate(self) -> None:
+        values = (self.swivel_min, self.swivel_max, self.k_psi, self.d_psi, self.feasible_margin)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError("swivel parameters must be finite")
+        if not -math.pi <= self.swivel_min < self.swivel_max <= math.pi:
+            raise ValueError(f"need -pi <= swivel_min < swivel_max <= pi, got {self.swivel_min}, {self.swivel_max}")
+        if self.k_psi < 0.0 or self.d_psi < 0.0 or self.feasible_margin < 0.0:
+            raise ValueError("k_psi, d_psi and feasible_margin must be non-negative")
+
+
+@dataclass
+class SwivelOutput:
+    """One cycle of the null-space controller."""
+
+    torque: np.ndarray  # tau_N (N m)
+    psi: float
+    psi_dot: float
+    force: float  # F_psi_z (N)
+    feasible: list[tuple[float, float]]
+    limits: tuple[float, float]  # the working limits actually applied
+    singular: bool  # swivel angle undefined: psi held, F_psi_z = 0
+    damped: bool  # Eq. 11's damped fallback was used
+
+
+class SwivelComplianceController:
+    """Eq. 11 (N), Eq. 12 (psi), Eq. 13 (tau_s), Eq. 14 (F_psi_z) and the feasible range each cycle."""
+
+    def __init__(self, model: RobotModel, params: SwivelComplianceParameters | None = None) -> None:
+        self.model = model
+        self.params = params or SwivelComplianceParameters()
+        self.params.validate()
+        self.joint_limits = SwivelLimits(model.limits.lower, model.limits.upper)
+        self._last_psi = 0.0
+        self._last_feasible: list[tuple[float, float]] = []
+
+    def working_limits(self, psi: float, feasible: list[tuple[float, float]]) -> tuple[float, float]:
+        """[psi_min_f, psi_max_f] clamped into the feasible interval holding psi (DESIGN.md section 4)."""
+        lo, hi = self.params.swivel_min, self.params.swivel_max
+        interval = containing_interval(feasible, psi) if self.params.use_feasible_range else None
+        if interval is not None:
+            margin = self.params.feasible_margin
+            lo, hi = max(lo, interval[0] + margin), min(hi, interval[1] - margin)
+            if lo >= hi:  # feasible interval narrower than the margins: hold its middle
+                lo = hi = 0.5 * (interval[0] + interval[1])
+                lo, hi = lo - 1e-6, hi + 1e-6
+        return lo, hi
+
+    def step(self, q: object, dq: object, external_torque: object) -> SwivelOutput:
+        """tau_N for the measured state and tau_ext_hat (Eq. 7 convention)."""
+        tau_ext = finite_array(external_torque, "external_torque", (7,))
+        state = self.model.compute(q, dq)
+        pin.computeMinverse(self.model.model, self.model.data, state.q)
+        m_inv = symmetric_from_upper(self.model.data.Minv)
+        projection = inertia_weighted_projector(state.jacobian, m_inv)
+        swivel = swivel_state(state.shoulder, state.elbow, state.wrist)
+        feasible = self._last_feasible
+        if self.params.use_feasible_range:
+            try:
+                feasible = feasible_swivel_intervals(state_parameterization(self.model, state), self.joint_limits)
+            except UnreachableError:
+                feasible = []
+            self._last_feasible = feasible
+        if swivel.singular:
+            psi, psi_dot, force = self._last_psi, 0.0, 0.0
+            limits = self.working_limits(psi, feasible)
+        else:
+            psi = swivel.psi
+            psi_dot = float(swivel_jacobian(swivel, state.elbow_jacobian, state.wrist_jacobian) @ state.dq)
+            limits = self.working_limits(psi, feasible)
+            force = 0.0
+            if self.params.compliance_enabled:
+                force = swivel_virtual_force(psi, psi_dot, limits[0], limits[1], self.params.k_psi, self.params.d_psi)
+            self._last_psi = psi
+        tau_s = secondary_task_torque(state.elbow_jacobian, swivel_force_vector(force, swivel), tau_ext)
+        return SwivelOutput(
+            torque=nullspace_torque(projection.projector, tau_s),
+            psi=psi,
+            psi_dot=psi_dot,
+            force=force,
+            feasible=feasible,
+            limits=limits,
+            singular=swivel.singular,
+            damped=projection.damped,
+        )

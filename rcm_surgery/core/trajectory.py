@@ -1,0 +1,182 @@
+"""The trajectory_generator node's core: waypoints -> Eq. 1-4 segments, orientation by Eq. 5-6."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from rcm_surgery.core.feasible_swivel import SwivelLimits, feasible_swivel_intervals
+from rcm_surgery.core.geometry import norm
+from rcm_surgery.core.interpolator import QuinticSegment, plan_segment
+from rcm_surgery.core.orientation import desired_tool_rotation
+from rcm_surgery.core.robot_model import RobotModel, RobotState
+from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError, tip_parameterization
+from rcm_surgery.core.validation import finite_array, positive_array
+
+# Below this distance (m) from the trocar the desired tool direction is not updated.
+ORIENTATION_MIN_DISTANCE = 1e-3
+
+
+@dataclass
+class TrajectoryLimits:
+    """Motion and insertion limits (paper Sec. 4.1: 0.3 m/s, 0.3 m/s^2 per axis)."""
+
+    max_velocity: np.ndarray = field(default_factory=lambda: np.full(3, 0.3))  # m/s
+    max_acceleration: np.ndarray = field(default_factory=lambda: np.full(3, 0.3))  # m/s^2
+    min_insertion: float = 0.01  # m, target distance below the trocar
+    max_insertion: float = 0.15  # m
+    max_tilt: float = math.radians(60.0)  # rad, from the tool axis at registration
+    shaft_margin: float = 0.05  # m of shaft kept between the trocar and the flange
+
+    def validate(self) -> None:
+        positive_array(self.max_velocity, "max_velocity", 3)
+        positive_array(self.max_acceleration, "max_acceleration", 3)
+        values = (self.min_insertion, self.max_insertion, self.max_tilt, self.shaft_margin)
+        if not all(math.isfinite(v) and v >= 0.0 for v in values):
+            raise ValueError("insertion limits must be finite and non-negative")
+        if self.min_insertion >= self.max_insertion:
+            raise ValueError(f"min_insertion ({self.min_insertion}) must be below max_insertion ({self.max_insertion})")
+        if self.max_tilt > math.pi:
+            raise ValueError("max_tilt must not exceed pi")
+
+
+@dataclass(frozen=True)
+class DesiredPose:
+    """The tool-tip setpoint X_d of one cycle, base frame."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    rotation: np.ndarray
+    angular_velocity: np.ndarray
+
+
+class TrajectoryGenerator:
+    """Follows waypoints one Eq. 1-4 segment each; the orientation keeps the tool through P_t."""
+
+    def __init__(
+        self, model: RobotModel, limits: TrajectoryLimits | None = None, orientation_reference: str = "desired"
+    ) -> None:
+        if orientation_reference not in ("desired", "actual"):
+            raise ValueError(f"orientation_reference must be 'desired' or 'actual', got {orientation_reference!r}")
+        self.model = model
+        self.limits = limits or TrajectoryLimits()
+        self.limits.validate()
+        self.orientation_reference = orientation_reference
+        self.joint_limits = SwivelLimits(model.limits.lower, model.limits.upper)
+        self.trocar: np.ndarray | None = None
+        self.trocar_axis: np.ndarray | None = None
+        self._queue: deque[np.ndarray] = deque()
+        self._segment: QuinticSegment | None = None
+        self._setpoint: np.ndarray | None = None
+        self._rotation: np.ndarray | None = None
+        self._last_time: float | None = None
+
+    # -- trocar -------------------------------------------------------------------------
+    def register_trocar(self, state: RobotState) -> np.ndarray:
+        """Store P_t as the current tool-tip position (paper Sec. 3); returns it."""
+        self.trocar = state.tip_position.copy()
+        self.trocar_axis = state.tool_axis.copy()
+        return self.trocar
+
+    # -- targets ------------------------------------------------------------------------
+    def check_target(self, point: object, state: RobotState) -> str | None:
+        """Why ``point`` cannot be a tool-tip target, or None if it can."""
+        try:
+            point = finite_array(point, "target", (3,))
+        except ValueError as exc:
+            return str(exc)
+        if self.trocar is None:
+            return "no trocar registered"
+        offset = point - self.trocar
+        depth = float(norm(offset))
+        lim = self.limits
+        if depth < lim.min_insertion:
+            return f"target {depth * 1e3:.1f} mm from the trocar, below min_insertion {lim.min_insertion * 1e3:.1f} mm"
+        if depth > lim.max_insertion:
+            return f"insertion depth {depth * 1e3:.1f} mm beyond max_insertion {lim.max_insertion * 1e3:.1f} mm"
+        if depth > self.model.tool_length - lim.shaft_margin:
+            return f"insertion depth {depth * 1e3:.1f} mm would put the trocar outside the tool shaft"
+        tilt = math.acos(max(-1.0, min(1.0, float(offset @ self.trocar_axis) / depth)))
+        if tilt > lim.max_tilt:
+            return f"tool tilt {math.degrees(tilt):.1f} deg from the registered axis exceeds max_tilt"
+        rotation = desired_tool_rotation(self._reference_rotation(state), point, self.trocar)
+        try:
+            param = tip_parameterization(self.model, point, rotation, ArmConfiguration.of(state.q))
+        except UnreachableError as exc:
+            return f"target out of reach: {exc}"
+        if not feasible_swivel_intervals(param, self.joint_limits):
+            return "target out of reach: no swivel angle within the joint limits"
+        return None
+
+    def set_path(self, points: object, t: float, state: RobotState) -> None:
+        """Replace the motion by a waypoint sequence (one segment per waypoint), from the current setpoint."""
+        points = finite_array(points, "path")
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+            raise ValueError(f"path must be a non-empty (n, 3) array, got shape {points.shape}")
+        for index, point in enumerate(points):
+            reason = self.check_target(point, state)
+            if reason is not None:
+                raise ValueError(f"waypoint {index}: {reason}")
+        self._queue = deque(points)
+        self._segment = None
+        self._replan(t)
+
+    def set_target(self, point: object, t: float, state: RobotState) -> None:
+        """Preempt the path with one target, re-planned from the current setpoint."""
+        reason = self.check_target(point, state)
+        if reason is not None:
+            raise ValueError(reason)
+        self.set_path(np.asarray(point, dtype=float)[None, :], t, state)
+
+    @property
+    def pending_waypoints(self) -> int:
+        return len(self._queue) + (self._segment is not None)
+
+    # -- cycles -------------------------------------------------------------------------
+    def track(self, state: RobotState, t: float) -> DesiredPose:
+        """Manual/hold modes: the setpoint follows the robot, so that operative starts bumplessly."""
+        self._setpoint = state.tip_position.copy()
+        self._rotation = state.tip_rotation.copy()
+        self._segment = None
+        self._last_time = t
+        return DesiredPose(self._setpoint.copy(), np.zeros(3), self._rotation.copy(), np.zeros(3))
+
+    def step(self, state: RobotState, t: float) -> DesiredPose:
+        """The operative setpoint at time ``t`` (s): position from Eq. 1-4, rotation from Eq. 5-6."""
+        if self._setpoint is None:
+            return self.track(state, t)
+        if self._segment is None and self._queue:
+            self._replan(t)
+        velocity = np.zeros(3)
+        while self._segment is not None:
+            position, velocity, _ = self._segment.sample(t)
+            self._setpoint = position
+            if t < self._segment.t_end:
+                break
+            velocity = np.zeros(3)
+            end = self._segment.t_end
+            self._segment = None
+            if self._queue:
+                self._replan(end)
+        rotation = self._reference_rotation(state)
+        if self.trocar is not None and norm(self._setpoint - self.trocar) > ORIENTATION_MIN_DISTANCE:
+            rotation = desired_tool_rotation(rotation, self._setpoint, self.trocar)
+        dt = t - self._last_time if self._last_time is not None else 0.0
+        omega = pin.log3(rotation @ self._rotation.T) / dt if dt > 0.0 else np.zeros(3)
+        self._rotation, self._last_time = rotation, t
+        return DesiredPose(self._setpoint.copy(), velocity, rotation, omega)
+
+    def _reference_rotation(self, state: RobotState) -> np.ndarray:
+        """R of Eq. 6: the previous desired rotation (keeps the roll about the shaft) or the actual one."""
+        if self.orientation_reference == "actual" or self._rotation is None:
+            return state.tip_rotation
+        return self._rotation
+
+    def _replan(self, t: float) -> None:
+        start = self._setpoint if self._setpoint is not None else self._queue[0]
+        goal = self._queue.popleft()
+        self._segment = plan_segment(start, goal, t, self.limits.max_velocity, self.limits.max_acceleration)

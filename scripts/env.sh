@@ -1,0 +1,13 @@
+# shellcheck shell=bash
+# Sourced by every script: the project's virtual environment and safe defaults.
+# DDS discovery stays on this host unless the caller asked otherwise; MuJoCo renders headless.
+RCM_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+RCM_VENV="${RCM_VENV:-$RCM_ROOT/.venv}"
+export RCM_ROOT RCM_VENV
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export MUJOCO_GL="${MUJOCO_GL:-egl}"
+export PYTHONUNBUFFERED=1
+if [ -f "$RCM_VENV/bin/activate" ]; then
+  # shellcheck disable=SC1091
+  . "$RCM_VENV/bin/activate"
+fi

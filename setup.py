@@ -1,0 +1,34 @@
+"""ament_python package: `colcon build` for ROS 2 users, `pip install -e .` for the venv."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "rcm_surgery"
+
+# Executables: ROS nodes (`ros2 run rcm_surgery <name>`) and command-line tools.
+ENTRY_POINTS = [
+    "rcm-swivel-range = rcm_surgery.tools.swivel_range:main",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    package_data={"rcm_surgery.description": ["*.urdf"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/experiments", glob("config/experiments/*.yaml")),
+        (f"share/{PACKAGE}/config/profiles", glob("config/profiles/*.yaml")),
+        (f"share/{PACKAGE}/urdf", glob("rcm_surgery/description/*.urdf")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="rcm_surgery maintainers",
+    maintainer_email="rcm-surgery@example.org",
+    description="Collaborative RA-MIS control of a 7-DoF arm (Sandoval et al.) in ROS 2 + MuJoCo",
+    license="Apache-2.0",
+    entry_points={"console_scripts": ENTRY_POINTS},
+)

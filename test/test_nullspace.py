@@ -1,0 +1,93 @@
+"""Eq. 11, 13, 14: projector, secondary task and the swivel virtual force."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import random_configurations
+
+from rcm_surgery.core.nullspace import (
+    inertia_weighted_projector,
+    nullspace_torque,
+    secondary_task_torque,
+    swivel_virtual_force,
+)
+from rcm_surgery.core.swivel import swivel_force_vector, swivel_jacobian, swivel_state
+
+
+def _inverse_mass(robot, q):
+    pin.computeMinverse(robot.model, robot.data, q)
+    upper = robot.data.Minv
+    return np.triu(upper) + np.triu(upper, 1).T
+
+
+def test_projector_is_dynamically_consistent_and_idempotent(robot):
+    rng = np.random.default_rng(11)
+    for q in random_configurations(robot, 300, seed=5):
+        state = robot.compute(q)
+        m_inv = _inverse_mass(robot, q)
+        projection = inertia_weighted_projector(state.jacobian, m_inv)
+        if projection.damped:
+            continue
+        tau = rng.normal(size=7) * 10.0
+        leak = state.jacobian @ m_inv @ (projection.projector @ tau)
+        scale = np.linalg.norm(state.jacobian @ m_inv @ tau)
+        assert np.linalg.norm(leak) <= 1e-9 * scale
+        n = projection.projector
+        np.testing.assert_allclose(n @ n, n, atol=1e-9 * np.abs(n).max())
+        # J_M^+ is a generalized inverse: J J_M^+ = I.
+        np.testing.assert_allclose(state.jacobian @ projection.pseudo_inverse, np.eye(6), atol=1e-8)
+
+
+def test_damped_fallback_near_singularity(robot):
+    q = np.array([0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0])  # stretched elbow, wrist on axis: singular J
+    state = robot.compute(q)
+    projection = inertia_weighted_projector(state.jacobian, _inverse_mass(robot, q))
+    assert projection.damped
+    assert np.all(np.isfinite(projection.projector))
+
+
+def test_positive_swivel_force_raises_psi(robot):
+    """A positive F_psi_z through N accelerates psi upwards (q_dot = 0)."""
+    checked = 0
+    for q in random_configurations(robot, 300, seed=6, margin=0.1):
+        state = robot.compute(q)
+        swivel = swivel_state(state.shoulder, state.elbow, state.wrist)
+        if swivel.singular:
+            continue
+        m_inv = _inverse_mass(robot, q)
+        projection = inertia_weighted_projector(state.jacobian, m_inv)
+        if projection.damped:
+            continue
+        tau_s = secondary_task_torque(state.elbow_jacobian, swivel_force_vector(10.0, swivel), np.zeros(7))
+        qdd = m_inv @ nullspace_torque(projection.projector, tau_s)
+        psi_ddot = swivel_jacobian(swivel, state.elbow_jacobian, state.wrist_jacobian) @ qdd
+        assert psi_ddot > 0.0
+        # ... and does not accelerate the tool (dynamic consistency).
+        assert np.linalg.norm(state.jacobian @ qdd) < 1e-9 * max(1.0, abs(psi_ddot))
+        checked += 1
+    assert checked > 200
+
+
+def test_swivel_virtual_force_piecewise():
+    k, d = 150.0, 5.0
+    assert swivel_virtual_force(0.0, 1.0, -0.5, 0.5, k, d) == 0.0
+    assert swivel_virtual_force(-0.6, 0.0, -0.5, 0.5, k, d) == pytest.approx(15.0)
+    assert swivel_virtual_force(-0.6, -0.2, -0.5, 0.5, k, d) == pytest.approx(16.0)
+    assert swivel_virtual_force(0.7, 0.0, -0.5, 0.5, k, d) == pytest.approx(-30.0)
+    assert swivel_virtual_force(0.7, 0.4, -0.5, 0.5, k, d) == pytest.approx(-32.0)
+    with pytest.raises(ValueError, match="psi_min"):
+        swivel_virtual_force(0.0, 0.0, 0.5, 0.5, k, d)
+    with pytest.raises(ValueError, match="psi"):
+        swivel_virtual_force(np.nan, 0.0, -0.5, 0.5, k, d)
+
+
+def test_secondary_task_subtracts_external_torque(robot):
+    state = robot.compute(np.full(7, 0.4))
+    force = np.array([1.0, -2.0, 3.0])
+    tau_ext = np.arange(7.0)
+    tau_s = secondary_task_torque(state.elbow_jacobian, force, tau_ext)
+    np.testing.assert_allclose(tau_s, state.elbow_jacobian.T @ force - tau_ext)
+    # The elbow depends on q1, q2 only: J_e^T F has zeros from joint 3 on (paper's 4-joint J_e).
+    np.testing.assert_allclose((state.elbow_jacobian.T @ force)[2:], 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="external_torque"):
+        secondary_task_torque(state.elbow_jacobian, force, np.zeros(6))
