@@ -9,6 +9,8 @@ PACKAGE = "rcm_surgery"
 # Executables: ROS nodes (`ros2 run rcm_surgery <name>`) and command-line tools.
 ENTRY_POINTS = [
     "rcm-swivel-range = rcm_surgery.tools.swivel_range:main",
+    "robot_driver = rcm_surgery.nodes.robot_driver:main",
+    "minimal_controller = rcm_surgery.nodes.minimal_controller:main",
 ]
 
 setup(

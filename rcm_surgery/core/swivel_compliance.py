@@ -30,18 +30,21 @@ class SwivelComplianceParameters:
     swivel_max: float = 0.6  # psi_max_f, working upper limit (rad)
     k_psi: float = 150.0  # N/rad (paper)
     d_psi: float = 5.0  # N s/rad (paper)
+    # Extension, not in the paper: swivel damping between the working limits (Eq. 14 has
+    # F = 0 there). The simulated null space has no friction to stop the elbow otherwise.
+    d_psi_free: float = 0.0  # N s/rad
     compliance_enabled: bool = True  # False: F_psi_z = 0 (Experiment 1 after 105 s)
     use_feasible_range: bool = True  # clamp the working limits into the feasible interval
     feasible_margin: float = 0.05  # rad kept between working and feasible limits
 
     def validate(self) -> None:
-        values = (self.swivel_min, self.swivel_max, self.k_psi, self.d_psi, self.feasible_margin)
+        values = (self.swivel_min, self.swivel_max, self.k_psi, self.d_psi, self.d_psi_free, self.feasible_margin)
         if not all(math.isfinite(v) for v in values):
             raise ValueError("swivel parameters must be finite")
         if not -math.pi <= self.swivel_min < self.swivel_max <= math.pi:
             raise ValueError(f"need -pi <= swivel_min < swivel_max <= pi, got {self.swivel_min}, {self.swivel_max}")
-        if self.k_psi < 0.0 or self.d_psi < 0.0 or self.feasible_margin < 0.0:
-            raise ValueError("k_psi, d_psi and feasible_margin must be non-negative")
+        if min(self.k_psi, self.d_psi, self.d_psi_free, self.feasible_margin) < 0.0:
+            raise ValueError("k_psi, d_psi, d_psi_free and feasible_margin must be non-negative")
 
 
 @dataclass
@@ -106,6 +109,8 @@ class SwivelComplianceController:
             force = 0.0
             if self.params.compliance_enabled:
                 force = swivel_virtual_force(psi, psi_dot, limits[0], limits[1], self.params.k_psi, self.params.d_psi)
+                if limits[0] < psi < limits[1]:
+                    force -= self.params.d_psi_free * psi_dot
             self._last_psi = psi
         tau_s = secondary_task_torque(state.elbow_jacobian, swivel_force_vector(force, swivel), tau_ext)
         return SwivelOutput(

@@ -1,0 +1,81 @@
+"""FRI-like communication bookkeeping (Schreiber et al. 2010; REFERENCE.md section 5), ROS-free.
+
+Per command stream: on-time answers, latency (state published -> command received),
+consecutive missed cycles for the watchdog, and the quality level over the last 100
+cycles. Quality: PERFECT >= 99 % answered on time, OK >= 95 %, BAD >= 80 %, else
+UNACCEPTABLE (commanding is refused then, as FRI does).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+WINDOW = 100
+HISTOGRAM_BIN_S = 10e-6  # whole-run latency histogram: 10 us bins up to 50 ms
+HISTOGRAM_BINS = 5000
+QUALITY_LEVELS = ((0.99, "PERFECT"), (0.95, "OK"), (0.80, "BAD"))
+
+
+def quality_level(answer_rate: float) -> str:
+    for threshold, name in QUALITY_LEVELS:
+        if answer_rate >= threshold:
+            return name
+    return "UNACCEPTABLE"
+
+
+@dataclass
+class StreamStats:
+    """Timing of one input stream relative to the published states."""
+
+    name: str
+    answered: deque = field(default_factory=lambda: deque(maxlen=WINDOW))
+    latencies: deque = field(default_factory=lambda: deque(maxlen=WINDOW))
+    consecutive_missed: int = 0
+    total_cycles: int = 0
+    total_missed: int = 0
+    invalid: int = 0
+    last_stamp_ns: int | None = None
+    histogram: np.ndarray = field(default_factory=lambda: np.zeros(HISTOGRAM_BINS + 1, dtype=np.int64))
+
+    def record_latency(self, latency_s: float) -> None:
+        self.latencies.append(latency_s)
+        self.histogram[min(int(latency_s / HISTOGRAM_BIN_S), HISTOGRAM_BINS)] += 1
+
+    def run_percentile(self, percent: float) -> float:
+        """Latency percentile (s) over the whole run, to the histogram's 10 us resolution."""
+        total = int(self.histogram.sum())
+        if total == 0:
+            return float("nan")
+        index = int(np.searchsorted(np.cumsum(self.histogram), percent / 100.0 * total))
+        return (index + 1) * HISTOGRAM_BIN_S
+
+    def record_cycle(self, on_time: bool) -> None:
+        self.total_cycles += 1
+        self.answered.append(on_time)
+        if on_time:
+            self.consecutive_missed = 0
+        else:
+            self.consecutive_missed += 1
+            self.total_missed += 1
+
+    @property
+    def answer_rate(self) -> float:
+        return float(np.mean(self.answered)) if self.answered else 0.0
+
+    @property
+    def quality(self) -> str:
+        return quality_level(self.answer_rate)
+
+    def latency_percentiles(self) -> tuple[float, float]:
+        """(p50, p99) latency in s over the window, NaN when nothing was answered."""
+        if not self.latencies:
+            return float("nan"), float("nan")
+        values = np.array(self.latencies)
+        return float(np.percentile(values, 50)), float(np.percentile(values, 99))
+
+    def alive(self, watchdog_cycles: int) -> bool:
+        """Received within the last ``watchdog_cycles`` cycles."""
+        return self.last_stamp_ns is not None and self.consecutive_missed < watchdog_cycles

@@ -1,0 +1,137 @@
+"""Helpers for tests with real rclpy nodes over real DDS: own domain, localhost only, clean-up."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+_DOMAIN_BASE = 20 + (os.getpid() % 50) * 4  # distinct per pytest process, within 0..232
+
+
+def ros_env(domain: int, **extra: str) -> dict[str, str]:
+    """Environment for a ROS process of the tests: own domain, discovery on localhost only."""
+    env = dict(os.environ)
+    env.update(
+        ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", MUJOCO_GL="egl", PYTHONUNBUFFERED="1"
+    )
+    env.pop("ROS_STATIC_PEERS", None)
+    env.update(extra)
+    return env
+
+
+_counter = [0]
+
+
+def new_domain() -> int:
+    """A ROS_DOMAIN_ID not used by another test of this session."""
+    _counter[0] += 1
+    return _DOMAIN_BASE + (_counter[0] % 4)
+
+
+def use_domain(domain: int) -> None:
+    """Make this (test) process join ``domain`` before rclpy.init."""
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+
+@contextmanager
+def processes(commands: list[list[str]], env: dict[str, str], log_dir: Path) -> Iterator[list[subprocess.Popen]]:
+    """Start commands (each its own process group), yield them, then end them by PID: SIGINT, then SIGKILL."""
+    started: list[subprocess.Popen] = []
+    try:
+        for index, command in enumerate(commands):
+            log = open(log_dir / f"proc{index}_{Path(command[0]).name}.log", "w")  # noqa: SIM115
+            started.append(
+                subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            )
+        yield started
+    finally:
+        for proc in started:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10.0
+        for proc in started:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=5)
+
+
+def node_command(executable: str, *ros_args: str) -> list[str]:
+    """The installed console script of a node, with ROS arguments."""
+    exe = Path(sys.executable).parent / executable
+    return [str(exe), "--ros-args", *ros_args]
+
+
+def wait_for(
+    condition: Callable[[], bool], timeout: float, spin: Callable[[], None] | None = None, what: str = "condition"
+) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if spin is not None:
+            spin()
+        if condition():
+            return
+        if spin is None:
+            time.sleep(0.01)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+class Probe:
+    """An rclpy node in the test process, on its own context and domain, recording topics."""
+
+    def __init__(self, domain: int, name: str = "test_probe") -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.messages: dict[str, list] = {}
+
+    def record(self, msg_type, topic: str, qos=None, callback=None) -> list:
+        from rcm_surgery.nodes.common import CYCLE_QOS
+
+        store = self.messages.setdefault(topic, [])
+
+        def on_message(msg):
+            store.append(msg)
+            if callback is not None:
+                callback(msg)
+
+        self.node.create_subscription(msg_type, topic, on_message, qos or CYCLE_QOS)
+        return store
+
+    def spin(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str = "condition") -> None:
+        wait_for(condition, timeout, spin=lambda: self.executor.spin_once(timeout_sec=0.01), what=what)
+
+    def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
+        client = self.node.create_client(srv_type, name)
+        self.spin_until(lambda: client.service_is_ready(), timeout, f"service {name}")
+        future = client.call_async(request or srv_type.Request())
+        self.spin_until(future.done, timeout, f"response of {name}")
+        self.node.destroy_client(client)
+        return future.result()
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
