@@ -11,6 +11,13 @@ ENTRY_POINTS = [
     "rcm-swivel-range = rcm_surgery.tools.swivel_range:main",
     "robot_driver = rcm_surgery.nodes.robot_driver:main",
     "minimal_controller = rcm_surgery.nodes.minimal_controller:main",
+    "trajectory_generator = rcm_surgery.nodes.trajectory_generator:main",
+    "impedance_controller = rcm_surgery.nodes.impedance_controller:main",
+    "nullspace_controller = rcm_surgery.nodes.nullspace_controller:main",
+    "operator = rcm_surgery.nodes.operator:main",
+    "recorder = rcm_surgery.nodes.recorder:main",
+    "replay = rcm_surgery.nodes.replay:main",
+    "rcm-bag-repair = rcm_surgery.recording.repair:main",
 ]
 
 setup(

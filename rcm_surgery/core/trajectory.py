@@ -121,7 +121,8 @@ class TrajectoryGenerator:
             reason = self.check_target(point, state)
             if reason is not None:
                 raise ValueError(f"waypoint {index}: {reason}")
-        self._queue = deque(points)
+        insertion = self._insertion_waypoint(points[0], state)
+        self._queue = deque(points if insertion is None else [insertion, *points])
         self._segment = None
         self._replan(t)
 
@@ -169,6 +170,19 @@ class TrajectoryGenerator:
         omega = pin.log3(rotation @ self._rotation.T) / dt if dt > 0.0 else np.zeros(3)
         self._rotation, self._last_time = rotation, t
         return DesiredPose(self._setpoint.copy(), velocity, rotation, omega)
+
+    def _insertion_waypoint(self, first: np.ndarray, state: RobotState) -> np.ndarray | None:
+        """Insert along the current tool axis first when the tip is still at the trocar.
+
+        Going straight to a waypoint off the axis would make Eq. 5-6 demand the whole
+        rotation at once; inserting to the waypoint's depth along the axis and then
+        moving sideways pivots the tool about P_t progressively.
+        """
+        setpoint = self._setpoint if self._setpoint is not None else state.tip_position
+        if self.trocar is None or norm(setpoint - self.trocar) >= self.limits.min_insertion:
+            return None
+        axis = self._reference_rotation(state)[:, 2]
+        return self.trocar + axis * norm(first - self.trocar)
 
     def _reference_rotation(self, state: RobotState) -> np.ndarray:
         """R of Eq. 6: the previous desired rotation (keeps the roll about the shaft) or the actual one."""

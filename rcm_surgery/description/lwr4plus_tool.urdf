@@ -187,11 +187,11 @@
   </joint>
   <link name="tool_tip"/>
 
-  <rcm_surgery_armature joint="lwr_a1_joint" value="0.20"/>
-  <rcm_surgery_armature joint="lwr_a2_joint" value="0.20"/>
-  <rcm_surgery_armature joint="lwr_e1_joint" value="0.10"/>
-  <rcm_surgery_armature joint="lwr_a3_joint" value="0.10"/>
-  <rcm_surgery_armature joint="lwr_a4_joint" value="0.05"/>
-  <rcm_surgery_armature joint="lwr_a5_joint" value="0.03"/>
-  <rcm_surgery_armature joint="lwr_a6_joint" value="0.03"/>
+  <rcm_surgery_armature joint="lwr_a1_joint" value="0.10"/>
+  <rcm_surgery_armature joint="lwr_a2_joint" value="0.10"/>
+  <rcm_surgery_armature joint="lwr_e1_joint" value="0.05"/>
+  <rcm_surgery_armature joint="lwr_a3_joint" value="0.05"/>
+  <rcm_surgery_armature joint="lwr_a4_joint" value="0.03"/>
+  <rcm_surgery_armature joint="lwr_a5_joint" value="0.015"/>
+  <rcm_surgery_armature joint="lwr_a6_joint" value="0.015"/>
 </robot>

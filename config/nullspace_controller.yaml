@@ -1,0 +1,14 @@
+# nullspace_controller: swivel-angle null-space compliance (Eq. 11-14), the paper's gains (Sec. 5).
+nullspace_controller:
+  ros__parameters:
+    use_sim_time: true
+    swivel_min: -0.6            # psi_min_f (rad)
+    swivel_max: 0.6             # psi_max_f (rad)
+    k_psi: 150.0                # N/rad
+    d_psi: 5.0                  # N s/rad
+    # Extension (not in the paper, whose Eq. 14 is 0 between the limits): the simulated arm has
+    # no KUKA-internal damping and little friction, so an undamped null space keeps swinging.
+    d_psi_free: 50.0            # N s/rad
+    compliance_enabled: true
+    use_feasible_range: true
+    feasible_margin: 0.05       # rad

@@ -1,0 +1,16 @@
+# recorder: rosbag2 bag directory (metadata.yaml + MCAP) of the running graph (DESIGN.md section 10).
+# Start: scripts/recorder.sh [--ros-args -p output:=runs/exp1_{stamp}]; stop with Ctrl-C (SIGINT/SIGTERM
+# finish the bag). After a hard kill: rcm-bag-repair BAG_DIR.
+recorder:
+  ros__parameters:
+    output: runs/bag_{stamp}       # created, never overwritten; {stamp} = local start time
+    topics: []                     # [] = every topic with publishers, discovered at run time (ros2 bag record -a)
+    exclude_topics: [/parameter_events]
+    include_hidden: false          # hidden topics (/_..., action and service-event topics)
+    image_rate_hz: 5.0             # sensor_msgs/Image topics at most this often (Hz of the recording clock); 0 = all
+    discovery_period: 0.1          # wall s between looks for new topics
+    chunk_size: 1048576            # bytes per MCAP chunk
+    flush_period: 1.0              # wall s between chunk flushes = what a hard kill may lose at most
+    compression: none              # MCAP chunk compression: none | zstd | lz4
+    queue_depth: 1000              # subscription depth per topic (2 s at 500 Hz)
+    use_sim_time: true             # log times on the driver's /clock (DESIGN.md section 6)

@@ -1,0 +1,72 @@
+"""impedance_controller: the Cartesian compliance law of the surgical task (Eq. 9-10).
+
+Cycle k: /lwr/joint_states and /lwr/desired_pose stamped k -> /lwr/command/task_torque stamped k.
+Parameters ``stiffness`` (K_x diagonal, N/m and N m/rad) and ``damping`` (D_x, N s/m and
+N m s/rad), defaults the paper's; changes are validated and apply from the next cycle.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from rcm_surgery.core.impedance import CartesianImpedanceController
+from rcm_surgery.core.robot_model import RobotModel
+from rcm_surgery.nodes.common import CYCLE_QOS, ParameterSpec, ValidatedParameters, spin_nodes
+from rcm_surgery.nodes.messages import joint_arrays, pose_arrays
+from rcm_surgery.nodes.pairing import StampPairing
+
+PAPER_STIFFNESS = [3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0]
+PAPER_DAMPING = [30.0, 30.0, 30.0, 3.5, 3.5, 3.5]
+PARAMETERS = (
+    ParameterSpec(
+        "stiffness", PAPER_STIFFNESS, "K_x diagonal: x y z (N/m), rx ry rz (N m/rad)", low=0.0, high=20000.0, length=6
+    ),
+    ParameterSpec(
+        "damping", PAPER_DAMPING, "D_x diagonal: x y z (N s/m), rx ry rz (N m s/rad)", low=0.0, high=2000.0, length=6
+    ),
+)
+
+
+class ImpedanceControllerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("impedance_controller", **kwargs)
+        self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+        model = RobotModel()
+        self.joint_names = list(model.joint_names)
+        self.law = CartesianImpedanceController(model, self.params["stiffness"], self.params["damping"])
+        self.pending_gains: dict[str, Any] = {}
+        self.command = JointState(name=self.joint_names)
+        self.pub = self.create_publisher(JointState, "/lwr/command/task_torque", CYCLE_QOS)
+        self.pairing = StampPairing(("state", "desired"), self._cycle)
+        self.create_subscription(JointState, "/lwr/joint_states", lambda m: self.pairing.add("state", m), CYCLE_QOS)
+        self.create_subscription(PoseStamped, "/lwr/desired_pose", lambda m: self.pairing.add("desired", m), CYCLE_QOS)
+
+    def _on_parameters(self, changed: dict[str, Any]) -> None:
+        self.pending_gains.update(changed)  # applied at the start of the next cycle
+
+    def _cycle(self, state: JointState, desired: PoseStamped) -> None:
+        if self.pending_gains:
+            self.law.set_gains(self.params["stiffness"], self.params["damping"])
+            self.pending_gains.clear()
+        try:
+            q, dq = joint_arrays(state, self.joint_names)
+            position, rotation = pose_arrays(desired.pose)
+            torque, _ = self.law.step(q, dq, position, rotation)
+        except ValueError as exc:
+            self.get_logger().error(f"cycle skipped: {exc}", throttle_duration_sec=1.0)
+            return  # no command: the driver's watchdog decides
+        self.command.header.stamp = state.header.stamp
+        self.command.effort = torque.tolist()
+        self.pub.publish(self.command)
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_nodes([ImpedanceControllerNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,305 @@
+"""recorder: writes the graph's topics, raw, into a rosbag2 bag directory (metadata.yaml + MCAP).
+
+Like ``ros2 bag record -a`` by default: every topic that has publishers, discovered at run
+time, subscribed with the QoS its publishers offer (reliable / transient local when all of
+them are, so latched topics are received), messages stored as received on the wire (CDR,
+no re-serialization). Images are throttled to ``image_rate_hz``. The log time of a message
+is its receive time on the node's ROS clock (sim time with ``use_sim_time``); the publish time
+is the DDS source timestamp when the executor delivers message info (rclpy's
+SingleThreadedExecutor; this rclpy's EventsExecutor does not, then it equals the log time).
+Chunks are flushed every ``flush_period`` s (wall) so that a SIGKILLed recorder leaves a bag
+that ``rcm-bag-repair`` recovers up to the last flush; SIGINT/SIGTERM finish the bag cleanly.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy.executors
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.expand_topic_name import expand_topic_name
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from rcm_surgery.nodes.common import ParameterSpec, ValidatedParameters, spin_nodes
+from rcm_surgery.recording.errors import BagError
+from rcm_surgery.recording.msgdefs import message_class, message_definition, type_description_hash
+from rcm_surgery.recording.qos import QosChoice, qos_to_dict, request_for_offers
+from rcm_surgery.recording.throttle import RateGate
+from rcm_surgery.recording.topics import select_topics
+from rcm_surgery.recording.writer import COMPRESSIONS, BagWriter
+
+IMAGE_TYPES = frozenset({"sensor_msgs/msg/Image"})
+PENDING_LIMIT = 10000  # messages held while a sim-time recording waits for its first /clock
+
+
+@dataclass(frozen=True)
+class _Received:
+    topic: str
+    data: bytes
+    publish_time: int  # DDS source time (ns), 0 if unknown
+    sequence: int
+
+
+def _one_of(choices: Sequence[str]) -> Callable[[Any, dict[str, Any]], str | None]:
+    return lambda value, _: None if value in choices else f"{value!r} is not one of {list(choices)}"
+
+
+PARAMETERS = [
+    ParameterSpec(
+        "output",
+        "runs/bag_{stamp}",
+        "bag directory to create ({stamp}: local start time); an existing path is refused",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "image_rate_hz",
+        5.0,
+        "max rate of each sensor_msgs/Image topic in the bag (Hz of the recording clock), 0 = every image",
+        low=0.0,
+        high=1000.0,
+    ),
+    ParameterSpec(
+        "include_hidden", False, "also record hidden topics (a name component starting with _)", read_only=True
+    ),
+    ParameterSpec("discovery_period", 0.1, "wall s between looks for new topics", low=0.01, high=10.0, read_only=True),
+    ParameterSpec(
+        "chunk_size",
+        1 << 20,
+        "MCAP chunk size in bytes (a chunk is written when it is full)",
+        low=4096,
+        high=1 << 30,
+        read_only=True,
+    ),
+    ParameterSpec(
+        "flush_period",
+        1.0,
+        "wall s between chunk flushes: at most this much is lost on a hard kill",
+        low=0.01,
+        high=600.0,
+        read_only=True,
+    ),
+    ParameterSpec(
+        "compression",
+        "none",
+        "MCAP chunk compression: none | zstd | lz4",
+        read_only=True,
+        check=_one_of(sorted(COMPRESSIONS)),
+    ),
+    ParameterSpec(
+        "queue_depth", 1000, "subscription history depth per topic (messages)", low=1, high=100000, read_only=True
+    ),
+]
+
+
+def declare_string_list(node: Node, name: str, description: str) -> list[str]:
+    """A read-only string-array parameter; unset or [] is the empty list (rclpy cannot type an empty list)."""
+    descriptor = ParameterDescriptor(description=description, read_only=True)
+    value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
+    return list(value or [])
+
+
+def output_path(pattern: str, now: float | None = None) -> str:
+    """The output directory: ``{stamp}`` becomes the local time YYYYmmdd_HHMMSS."""
+    return pattern.replace("{stamp}", time.strftime("%Y%m%d_%H%M%S", time.localtime(now)))
+
+
+def rclpy_qos(choice: QosChoice) -> QoSProfile:
+    """The rclpy profile (keep last) of a QoS choice of the recording core."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=choice.depth,
+        reliability=ReliabilityPolicy[choice.reliability.upper()],
+        durability=DurabilityPolicy[choice.durability.upper()],
+    )
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the selected topics and appends every received message to a BagWriter."""
+
+    def __init__(self, **kwargs: Any):
+        super().__init__("recorder", **kwargs)
+        self._closed = False
+        try:
+            self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+            self.include = [self._expand(t) for t in declare_string_list(self, "topics", "topics to record; [] = all")]
+            self.exclude = [self._expand(t) for t in declare_string_list(self, "exclude_topics", "never recorded")]
+            self.writer = BagWriter(
+                output_path(self.params["output"]), self.params["chunk_size"], self.params["compression"]
+            )
+        except (BagError, ValueError) as exc:
+            self.get_logger().error(str(exc))
+            raise
+        self.exit_code = 0
+        self._recording: dict[str, Any] = {}
+        self._gates: dict[str, RateGate] = {}
+        self._skipped: set[str] = set()
+        self._pending: list[_Received] = []
+        self._warned_no_clock = False
+        self._clock = self.get_clock()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # flush and discover even when sim time stalls
+        self.create_timer(self.params["discovery_period"], self._discover, clock=steady)
+        self.create_timer(self.params["flush_period"], self._flush, clock=steady)
+        what = ", ".join(self.include) if self.include else "all topics"
+        self.get_logger().info(f"recording {what} to {self.writer.bag_dir}")
+
+    def _expand(self, topic: str) -> str:
+        return expand_topic_name(topic, self.get_name(), self.get_namespace())
+
+    def _on_parameters(self, changed: dict[str, Any]) -> None:
+        if "image_rate_hz" in changed:
+            for gate in self._gates.values():
+                gate.rate_hz = changed["image_rate_hz"]
+
+    # -- discovery ---------------------------------------------------------------------------
+    def _discover(self) -> None:
+        if self._closed:
+            return
+        available = {}
+        for name, types in self.get_topic_names_and_types():
+            if name in self._recording or name in self._skipped:
+                continue
+            if len(types) != 1:
+                self.get_logger().warning(f"not recording {name}: it has several types {types}")
+                self._skipped.add(name)
+                continue
+            available[name] = types[0]
+        chosen = select_topics(available, self.include, self.exclude, self.params["include_hidden"])
+        for name, type_name in chosen.items():
+            publishers = self.get_publishers_info_by_topic(name)
+            if publishers:  # a topic known only from subscriptions has nothing to record (yet)
+                self._subscribe(name, type_name, publishers)
+
+    def _subscribe(self, name: str, type_name: str, publishers: list) -> None:
+        try:
+            msg_type = message_class(type_name)
+            definition = message_definition(type_name)
+        except BagError as exc:
+            self.get_logger().error(f"not recording {name}: {exc}")
+            self._skipped.add(name)
+            return
+        offers = [qos_to_dict(p.qos_profile) for p in publishers]
+        hashes = [str(p.topic_type_hash) for p in publishers]
+        type_hash = next((h for h in hashes if h.startswith("RIHS")), "") or type_description_hash(type_name)
+        choice = request_for_offers(offers, self.params["queue_depth"])
+        self.writer.add_topic(name, type_name, offers, type_hash, definition)
+        if type_name in IMAGE_TYPES:
+            self._gates[name] = RateGate(self.params["image_rate_hz"])
+        # Python executors hand out message info (DDS source time); the EventsExecutor cannot.
+        with_info = isinstance(self.executor, rclpy.executors.Executor)
+        callback = self._callback(name, with_info)
+        self._recording[name] = self.create_subscription(msg_type, name, callback, rclpy_qos(choice), raw=True)
+        self.get_logger().info(f"recording {name} [{type_name}] ({choice.reliability}, {choice.durability})")
+
+    def _callback(self, topic: str, with_info: bool) -> Callable:
+        def receive(data: bytes, info: dict | None) -> None:
+            if self._closed:
+                return
+            publish_time = (info.get("source_timestamp") or 0) if info else 0
+            sequence = (info.get("publication_sequence_number") or 0) if info else 0
+            now = self._clock.now().nanoseconds
+            if now == 0 and self._clock.ros_time_is_active:
+                self._hold(_Received(topic, data, publish_time, sequence))
+                return
+            if self._pending:
+                self._release(now)
+            self._store(_Received(topic, data, publish_time, sequence), now)
+
+        if with_info:
+            return lambda data, info: receive(data, info)
+        return lambda data: receive(data, None)
+
+    def _hold(self, message: _Received) -> None:
+        """Keep a message that arrived before the first /clock: it gets the first sim time, not 0."""
+        gate = self._gates.get(message.topic)
+        if gate is not None and gate.rate_hz > 0 and any(m.topic == message.topic for m in self._pending):
+            return  # all held messages get the same time: a throttled topic keeps only its first
+        self._pending.append(message)
+        if len(self._pending) > PENDING_LIMIT:
+            self.get_logger().warning(f"no /clock yet: writing {len(self._pending)} messages with log time 0")
+            self._release(0)
+
+    def _release(self, now: int) -> None:
+        pending, self._pending = self._pending, []
+        for message in pending:
+            self._store(message, now)
+
+    def _store(self, message: _Received, now: int) -> None:
+        gate = self._gates.get(message.topic)
+        if gate is not None and not gate.accept(now):
+            return
+        try:
+            self.writer.write(message.topic, message.data, now, message.publish_time or now, message.sequence)
+        except (OSError, ValueError) as exc:
+            self._fail(f"cannot write to {self.writer.bag_dir}: {exc}")
+
+    def _flush(self) -> None:
+        if self._closed:
+            return
+        now = self._clock.now().nanoseconds
+        if self._pending and now != 0:
+            self._release(now)
+        elif self._pending and not self._warned_no_clock:
+            self._warned_no_clock = True
+            self.get_logger().warning(
+                f"holding {len(self._pending)} messages: use_sim_time is true but no /clock has arrived "
+                "(is the driver running? use_sim_time:=false records on wall time)"
+            )
+        try:
+            self.writer.flush()
+        except (OSError, ValueError) as exc:
+            self._fail(f"cannot write to {self.writer.bag_dir}: {exc}")
+
+    def _fail(self, reason: str) -> None:
+        self.get_logger().error(f"{reason}; stopping")
+        self.exit_code = 1
+        self._closed = True
+        stop = getattr(self, "stop_event", None)
+        if stop is not None:
+            stop.set()
+
+    # -- results -----------------------------------------------------------------------------
+    def message_counts(self) -> dict[str, int]:
+        """Messages written so far, per topic."""
+        return {name: record.message_count for name, record in self.writer.topics.items()}
+
+    def summary(self) -> str:
+        counts = self.message_counts()
+        lines = [f"recorded {sum(counts.values())} messages on {len(counts)} topics to {self.writer.bag_dir}"]
+        for name in sorted(counts):
+            lines.append(f"  {name} [{self.writer.topics[name].type}]: {counts[name]}")
+        return "\n".join(lines)
+
+    def close(self) -> None:
+        """Finish the bag (summary, footer, metadata.yaml) and report the per-topic counts. Idempotent."""
+        if getattr(self, "writer", None) is None or self.writer.closed:
+            return
+        self._closed = True
+        for subscription in self._recording.values():
+            self.destroy_subscription(subscription)
+        self._recording.clear()
+        self._release(self._clock.now().nanoseconds)
+        try:
+            self.writer.close()
+        except (OSError, ValueError) as exc:
+            self.get_logger().error(f"cannot finish {self.writer.bag_dir}: {exc} (rcm-bag-repair can recover it)")
+            self.exit_code = 1
+            return
+        self.get_logger().info(self.summary())
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    try:
+        return spin_nodes([RecorderNode], args)
+    except (BagError, ValueError):  # bad output or parameter: the node logged why
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

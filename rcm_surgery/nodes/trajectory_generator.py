@@ -1,0 +1,224 @@
+"""trajectory_generator: tool-tip setpoints (Eq. 1-4) with the tool through the trocar (Eq. 5-6).
+
+Follows /surgical_task/path (nav_msgs/Path, one quintic segment per waypoint) and
+/surgical_task/target (PointStamped, preempts the path, re-planned from the current
+setpoint); both take effect at their header stamp (sim time) if it lies in the future,
+which keeps lockstep runs reproducible, and only in operative mode. Publishes
+/lwr/desired_pose and /lwr/desired_twist stamped with the state they answer. Service
+~/register_trocar (Trigger) stores P_t from the current tool tip (manual mode only) and
+latches it on /trocar. Unusable targets are refused with a logged reason.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from rcm_surgery.core.robot_model import RobotModel, RobotState
+from rcm_surgery.core.trajectory import TrajectoryGenerator, TrajectoryLimits
+from rcm_surgery.nodes.common import (
+    BASE_FRAME,
+    CYCLE_QOS,
+    LATCHED_QOS,
+    ParameterSpec,
+    ValidatedParameters,
+    spin_nodes,
+    stamp_ns,
+)
+from rcm_surgery.nodes.messages import all_finite, fill_pose, joint_arrays
+
+
+def _orientation_reference(value: str, _: dict) -> str | None:
+    return None if value in ("desired", "actual") else "orientation_reference must be 'desired' or 'actual'"
+
+
+def _insertion_order(value: float, current: dict) -> str | None:
+    if current["min_insertion"] >= current["max_insertion"]:
+        return "min_insertion must be below max_insertion"
+    return None
+
+
+PARAMETERS = (
+    ParameterSpec(
+        "max_velocity",
+        [0.3, 0.3, 0.3],
+        "per-axis Cartesian velocity limit (m/s); paper 0.3",
+        low=1e-4,
+        high=2.0,
+        length=3,
+    ),
+    ParameterSpec(
+        "max_acceleration",
+        [0.3, 0.3, 0.3],
+        "per-axis Cartesian acceleration limit (m/s^2); paper 0.3",
+        low=1e-4,
+        high=10.0,
+        length=3,
+    ),
+    ParameterSpec(
+        "min_insertion", 0.01, "targets closer to the trocar are refused (m)", low=0.0, high=0.5, check=_insertion_order
+    ),
+    ParameterSpec(
+        "max_insertion",
+        0.15,
+        "targets deeper below the trocar are refused (m)",
+        low=0.0,
+        high=1.0,
+        check=_insertion_order,
+    ),
+    ParameterSpec(
+        "max_tilt", 1.0472, "max angle between target direction and registered tool axis (rad)", low=0.0, high=math.pi
+    ),
+    ParameterSpec("shaft_margin", 0.05, "shaft length kept between trocar and flange (m)", low=0.0, high=0.5),
+    ParameterSpec(
+        "orientation_reference",
+        "desired",
+        "R of Eq. 6: previous desired rotation (keeps the roll about the shaft) or the actual one (paper's wording)",
+        check=_orientation_reference,
+    ),
+)
+
+
+class TrajectoryGeneratorNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("trajectory_generator", **kwargs)
+        self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+        self.model = RobotModel()
+        self.joint_names = list(self.model.joint_names)
+        self.generator = TrajectoryGenerator(self.model, self._limits(), self.params["orientation_reference"])
+        self.mode = "manual"
+        self.state: RobotState | None = None
+        self.time = 0.0
+        self.pending_motion: tuple[float, np.ndarray, str] | None = None  # (start time, points, kind)
+        self.parameters_changed = False
+        self.desired = PoseStamped()
+        self.desired.header.frame_id = BASE_FRAME
+        self.twist = TwistStamped()
+        self.twist.header.frame_id = BASE_FRAME
+        self.pub_pose = self.create_publisher(PoseStamped, "/lwr/desired_pose", CYCLE_QOS)
+        self.pub_twist = self.create_publisher(TwistStamped, "/lwr/desired_twist", CYCLE_QOS)
+        self.pub_trocar = self.create_publisher(PointStamped, "/trocar", LATCHED_QOS)
+        self.create_subscription(JointState, "/lwr/joint_states", self._on_state, CYCLE_QOS)
+        self.create_subscription(String, "/lwr/mode", self._on_mode, LATCHED_QOS)
+        self.create_subscription(Path, "/surgical_task/path", self._on_path, LATCHED_QOS)
+        self.create_subscription(PointStamped, "/surgical_task/target", self._on_target, CYCLE_QOS)
+        self.create_service(Trigger, "~/register_trocar", self._on_register)
+
+    def _limits(self) -> TrajectoryLimits:
+        p = self.params
+        return TrajectoryLimits(
+            max_velocity=np.array(p["max_velocity"]),
+            max_acceleration=np.array(p["max_acceleration"]),
+            min_insertion=p["min_insertion"],
+            max_insertion=p["max_insertion"],
+            max_tilt=p["max_tilt"],
+            shaft_margin=p["shaft_margin"],
+        )
+
+    def _on_parameters(self, changed: dict[str, Any]) -> None:
+        self.parameters_changed = True
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_mode(self, msg: String) -> None:
+        self.mode = msg.data
+
+    def _frame_ok(self, frame: str, what: str) -> bool:
+        if frame not in ("", BASE_FRAME):
+            self.get_logger().error(f"{what} refused: frame {frame!r} is not {BASE_FRAME!r}")
+            return False
+        return True
+
+    def _on_path(self, msg: Path) -> None:
+        if not self._frame_ok(msg.header.frame_id, "path"):
+            return
+        points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses])
+        if len(points) == 0 or not all_finite(points.ravel().tolist()):
+            self.get_logger().error("path refused: empty or not finite")
+            return
+        self.pending_motion = (stamp_ns(msg.header.stamp) * 1e-9, points, "path")
+        self.get_logger().info(
+            f"path of {len(points)} waypoints received, starts at t >= {self.pending_motion[0]:.3f} s in operative mode"
+        )
+
+    def _on_target(self, msg: PointStamped) -> None:
+        if not self._frame_ok(msg.header.frame_id, "target"):
+            return
+        point = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not all_finite(point.tolist()):
+            self.get_logger().error("target refused: not finite")
+            return
+        self.pending_motion = (stamp_ns(msg.header.stamp) * 1e-9, point[None, :], "target")
+
+    def _on_register(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self.state is None:
+            response.success, response.message = False, "no robot state received yet"
+        elif self.mode != "manual":
+            response.success, response.message = False, f"the trocar is registered in manual mode, not {self.mode}"
+        else:
+            trocar = self.generator.register_trocar(self.state)
+            msg = PointStamped()
+            msg.header.frame_id = BASE_FRAME
+            msg.header.stamp = self._stamp
+            msg.point.x, msg.point.y, msg.point.z = trocar.tolist()
+            self.pub_trocar.publish(msg)
+            response.success = True
+            response.message = f"trocar registered at [{trocar[0]:.5f}, {trocar[1]:.5f}, {trocar[2]:.5f}] m"
+            self.get_logger().info(response.message)
+        return response
+
+    # -- cycle ----------------------------------------------------------------------------
+    def _start_pending(self) -> None:
+        start, points, kind = self.pending_motion
+        self.pending_motion = None
+        try:
+            if kind == "target":
+                self.generator.set_target(points[0], self.time, self.state)
+            else:
+                self.generator.set_path(points, self.time, self.state)
+            self.get_logger().info(f"{kind} started at t = {self.time:.3f} s")
+        except ValueError as exc:
+            self.get_logger().error(f"{kind} refused: {exc}")
+
+    def _on_state(self, msg: JointState) -> None:
+        if self.parameters_changed:
+            self.generator.limits = self._limits()
+            self.generator.orientation_reference = self.params["orientation_reference"]
+            self.parameters_changed = False
+        try:
+            q, dq = joint_arrays(msg, self.joint_names)
+        except ValueError as exc:
+            self.get_logger().error(f"state ignored: {exc}", throttle_duration_sec=1.0)
+            return
+        self._stamp = msg.header.stamp
+        self.time = stamp_ns(msg.header.stamp) * 1e-9
+        self.state = self.model.compute(q, dq, dynamics=False)
+        if self.mode == "operative":
+            if self.pending_motion is not None and self.time >= self.pending_motion[0] - 1e-12:
+                self._start_pending()
+            desired = self.generator.step(self.state, self.time)
+        else:
+            desired = self.generator.track(self.state, self.time)
+        self.desired.header.stamp = msg.header.stamp
+        fill_pose(self.desired, desired.position, desired.rotation)
+        self.twist.header.stamp = msg.header.stamp
+        t = self.twist.twist
+        t.linear.x, t.linear.y, t.linear.z = desired.velocity.tolist()
+        t.angular.x, t.angular.y, t.angular.z = desired.angular_velocity.tolist()
+        self.pub_pose.publish(self.desired)
+        self.pub_twist.publish(self.twist)
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_nodes([TrajectoryGeneratorNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

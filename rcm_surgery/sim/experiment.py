@@ -1,0 +1,159 @@
+"""Experiment files (config/experiments/*.yaml): what the simulated operator does and when.
+
+A run: hand-guide the tool tip to the incision (manual mode), register the trocar, switch
+to operative, then a timeline of actions at times relative to the operative switch:
+``task`` (publish a task path), ``target`` (a fixed tool-tip target), ``push`` (a force
+profile on a robot body), ``set_parameter`` (on another node), ``end``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rcm_surgery.config import load_yaml
+from rcm_surgery.core.task_paths import TaskSpec
+
+ACTIONS = ("task", "target", "push", "set_parameter", "end")
+PUSH_DIRECTIONS = ("+psi", "-psi")
+
+
+@dataclass(frozen=True)
+class HandGuiding:
+    """The operator's hand on the tool tip (manual mode): a saturated spring-damper to the incision."""
+
+    stiffness: float = 150.0  # N/m
+    integral: float = 300.0  # N/(m s): the hand keeps correcting until the tip is there (friction, sag)
+    damping: float = 25.0  # N s/m
+    max_force: float = 6.0  # N
+    tolerance: float = 0.0003  # m: close enough to register
+    settle_time: float = 0.5  # s within tolerance and slow before registering
+    start: float = 0.2  # s of sim time
+    timeout: float = 30.0  # s of sim time to reach the incision, else the run fails
+
+
+@dataclass(frozen=True)
+class Action:
+    at: float  # s after the operative switch
+    kind: str
+    args: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    description: str
+    task_source: str  # "operator" or "vision"
+    hand: HandGuiding
+    hand_damping: float  # N s/m: the pushing hand resists fast motion (assumption)
+    path_delay: float  # s between publishing a path and its start (keeps lockstep reproducible)
+    actions: tuple[Action, ...]
+    tasks: dict[str, TaskSpec]
+    intervals: tuple[tuple[str, float, float], ...]  # analysis intervals: (label, from, to) operative time
+
+    @property
+    def duration(self) -> float:
+        return max(a.at for a in self.actions if a.kind == "end")
+
+
+def _task_specs(tasks_file: str) -> dict[str, TaskSpec]:
+    data = load_yaml(tasks_file)
+    center = np.array(data["center"], dtype=float)
+    return {
+        name: TaskSpec(
+            shape=t["shape"],
+            size=float(t["size"]),
+            center=center,
+            spacing=float(data["spacing"]),
+            depth_amplitude=float(data.get("depth_amplitude", 0.0)),
+            repetitions=int(t.get("repetitions", 1)),
+        )
+        for name, t in data["tasks"].items()
+    }
+
+
+def _action(entry: dict, tasks: dict[str, TaskSpec]) -> Action:
+    entry = dict(entry)
+    at, kind = float(entry.pop("at")), str(entry.pop("action"))
+    if not math.isfinite(at) or at < 0.0:
+        raise ValueError(f"action time must be finite and >= 0, got {at}")
+    if kind not in ACTIONS:
+        raise ValueError(f"unknown action {kind!r}: expected one of {ACTIONS}")
+    if kind == "task":
+        if entry.get("name") not in tasks:
+            raise ValueError(f"unknown task {entry.get('name')!r}: expected one of {sorted(tasks)}")
+        entry["repetitions"] = int(entry.get("repetitions", 1))
+    elif kind == "target":
+        if len(entry.get("position", [])) != 3:
+            raise ValueError("target needs a 3-D position")
+    elif kind == "push":
+        if entry.get("direction") not in PUSH_DIRECTIONS:
+            raise ValueError(f"push direction must be one of {PUSH_DIRECTIONS}, got {entry.get('direction')!r}")
+        for key in ("force", "duration"):
+            if not float(entry.get(key, -1.0)) > 0.0:
+                raise ValueError(f"push needs a positive {key}")
+        entry.setdefault("body", "lwr_link_4")
+        entry.setdefault("ramp", 0.5)
+    elif kind == "set_parameter":
+        for key in ("node", "name", "value"):
+            if key not in entry:
+                raise ValueError(f"set_parameter needs {key!r}")
+    return Action(at, kind, entry)
+
+
+def load_experiment(name: str) -> Experiment:
+    """An experiment by name (config/experiments/<name>.yaml) or path; raises ValueError on bad content."""
+    path = name if name.endswith(".yaml") else f"experiments/{name}.yaml"
+    data = load_yaml(path)
+    tasks = _task_specs(data.get("tasks_file", "tasks.yaml"))
+    actions = tuple(sorted((_action(a, tasks) for a in data["timeline"]), key=lambda a: a.at))
+    if not any(a.kind == "end" for a in actions):
+        raise ValueError(f"{path}: the timeline needs an 'end' action")
+    source = data.get("task_source", "operator")
+    if source not in ("operator", "vision"):
+        raise ValueError(f"task_source must be 'operator' or 'vision', got {source!r}")
+    intervals = tuple((str(i["label"]), float(i["from"]), float(i["to"])) for i in data.get("intervals", []))
+    return Experiment(
+        name=str(data["name"]),
+        description=str(data.get("description", "")),
+        task_source=source,
+        hand=HandGuiding(**data.get("hand_guiding", {})),
+        hand_damping=float(data.get("hand_damping", 40.0)),
+        path_delay=float(data.get("path_delay", 0.2)),
+        actions=actions,
+        tasks=tasks,
+        intervals=intervals,
+    )
+
+
+def push_profile(elapsed: float, duration: float, ramp: float) -> float:
+    """0..1 force envelope: linear ramps up and down of ``ramp`` s around a plateau."""
+    if elapsed < 0.0 or elapsed > duration:
+        return 0.0
+    if ramp <= 0.0:
+        return 1.0
+    return min(1.0, elapsed / ramp, (duration - elapsed) / ramp)
+
+
+class GuidingHand:
+    """The operator's hand on the tool tip: PI spring-damper to the goal, saturated at max_force."""
+
+    def __init__(self, hand: HandGuiding, period: float) -> None:
+        self.hand = hand
+        self.period = period
+        self.integral = np.zeros(3)
+
+    def force(self, tip: np.ndarray, tip_velocity: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Force (N, base frame): K e + K_i int(e) - D v, the integral clamped (anti-windup)."""
+        hand = self.hand
+        error = goal - tip
+        self.integral = self.integral + error * (hand.integral * self.period)
+        size = float(np.linalg.norm(self.integral))
+        if size > hand.max_force:
+            self.integral *= hand.max_force / size
+        force = hand.stiffness * error + self.integral - hand.damping * tip_velocity
+        norm = float(np.linalg.norm(force))
+        return force if norm <= hand.max_force else force * (hand.max_force / norm)

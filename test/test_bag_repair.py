@@ -1,0 +1,143 @@
+"""A recording killed hard is recovered by rcm-bag-repair up to its last flushed chunk."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from recording_support import TYPESTORE, Spinner, cdr, read_bag, remove_stale_segments, ros_context, shm_segments
+from ros_helpers import node_command, processes, ros_env, wait_for
+from sensor_msgs.msg import JointState
+
+from rcm_surgery.recording import BagWriter, repair_bag, scan_mcap
+from rcm_surgery.recording.reader import BagReader, is_finished
+
+REPAIR = str(Path(sys.executable).parent / "rcm-bag-repair")
+JS = "sensor_msgs/msg/JointState"
+
+
+def _joint_bytes(i: int) -> bytes:
+    types = TYPESTORE.types
+    header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=i, nanosec=0), frame_id="b")
+    msg = types[JS](
+        header=header, name=["a"], position=np.array([float(i)]), velocity=np.array([]), effort=np.array([])
+    )
+    return cdr(msg, JS)
+
+
+def _write_bag(path: Path, count: int, flush_every: int) -> None:
+    writer = BagWriter(path, chunk_size=1 << 24, compression="zstd")
+    writer.add_topic("/js", JS, [{"reliability": "reliable", "durability": "volatile"}])
+    for i in range(count):
+        writer.write("/js", _joint_bytes(i), 10**9 + i * 10**7)
+        if (i + 1) % flush_every == 0:
+            writer.flush()
+    writer.close()
+
+
+@pytest.mark.parametrize(("cut", "recovered"), [("index", 500), ("chunk", 400), ("header", 400)])
+def test_truncated_file_is_recovered_to_its_last_complete_chunk(tmp_path, cut, recovered):
+    finished = tmp_path / "finished"
+    _write_bag(finished, count=500, flush_every=100)  # 5 chunks of 100 messages
+    data = (finished / "finished_0.mcap").read_bytes()
+    with open(finished / "finished_0.mcap", "rb") as handle:
+        last = make_reader(handle).get_summary().chunk_indexes[-1]
+    end = {
+        "index": last.chunk_start_offset + last.chunk_length + 5,  # inside the last chunk's message index
+        "chunk": last.chunk_start_offset + last.chunk_length // 2,  # inside the last chunk
+        "header": last.chunk_start_offset + 3,  # inside the last chunk's record header
+    }[cut]
+    bag = tmp_path / "killed"
+    bag.mkdir()
+    (bag / "killed_0.mcap").write_bytes(data[:end])
+    assert not is_finished(bag / "killed_0.mcap")
+
+    report = repair_bag(bag)
+    counts, _, messages = read_bag(bag)
+    positions = [float(m.position[0]) for _, m, _ in messages["/js"]]
+    assert positions == list(range(recovered))  # a prefix, in order, no gaps
+    assert counts["/js"] == report.message_count == recovered
+    assert report.files[0].scan.size - report.files[0].scan.good_bytes > 0
+    assert (bag / "killed_0.mcap.truncated").is_file() and is_finished(bag / "killed_0.mcap")
+    assert BagReader(bag).message_count == recovered
+
+
+def test_repair_of_a_good_bag_changes_nothing_and_restores_a_lost_metadata_file(tmp_path):
+    bag = tmp_path / "good"
+    _write_bag(bag, count=50, flush_every=10)
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
+    report = repair_bag(bag)
+    assert report.message_count == 50 and not report.metadata_written
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+    (bag / "metadata.yaml").unlink()
+    assert repair_bag(bag).metadata_written
+    assert yaml.safe_load((bag / "metadata.yaml").read_bytes()) == yaml.safe_load(before["metadata.yaml"])
+
+
+def test_sigkilled_recorder_is_recovered_by_rcm_bag_repair(tmp_path):
+    """The recorder (console script, own process) is SIGKILLed while JointState flows at 200 Hz."""
+    bag = tmp_path / "bag"
+    flush_period = 0.5
+    with ros_context() as (context, domain):
+        node = Node("repair_test", context=context)
+        publisher = node.create_publisher(
+            JointState, "/kill/joints", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        )
+        spinner = Spinner(node, context)
+        command = node_command(
+            "recorder",
+            "-p",
+            f"output:={bag}",
+            "-p",
+            "topics:=[/kill/joints]",
+            "-p",
+            f"flush_period:={flush_period}",
+            "-p",
+            f"chunk_size:={64 << 20}",
+            "-p",
+            "compression:=lz4",
+        )
+        segments = shm_segments()
+        with processes([command], ros_env(domain), tmp_path) as (recorder,):
+            wait_for(lambda: publisher.get_subscription_count() >= 1, 30.0, spin=spinner.spin, what="the recorder")
+            spinner.spin(0.3)
+            sent_at: list[float] = []
+            start = time.monotonic()
+            for i in range(600):  # 3 s at 200 Hz
+                time.sleep(max(0.0, start + i / 200.0 - time.monotonic()))
+                msg = JointState(name=["a"], position=[float(i)])
+                publisher.publish(msg)
+                sent_at.append(time.monotonic())
+            killed_at = time.monotonic()
+            recorder.kill()
+            recorder.wait(timeout=10)
+        remove_stale_segments(segments)  # the killed recorder's Fast DDS shared memory
+        node.destroy_node()
+    assert not (bag / "metadata.yaml").exists()
+    assert scan_mcap(next(bag.glob("*.mcap"))).problem  # no footer: the writer never finished
+
+    result = subprocess.run([REPAIR, str(bag)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert "/kill/joints" in result.stdout and "recovered" in result.stdout
+
+    counts, types, messages = read_bag(bag)
+    positions = [float(m.position[0]) for _, m, _ in messages["/kill/joints"]]
+    assert types["/kill/joints"] == JS
+    assert positions == list(range(len(positions)))  # complete prefix, every message decodes
+    # Everything sent more than one flush period (+ delivery and timer margin) before the kill was flushed.
+    flushed = sum(1 for t in sent_at if t < killed_at - flush_period - 0.4)
+    assert flushed <= len(positions) <= len(sent_at)
+    assert counts["/kill/joints"] == len(positions)
+
+
+def test_repair_reports_a_missing_bag(tmp_path):
+    result = subprocess.run([REPAIR, str(tmp_path / "nope")], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "does not exist" in result.stderr
