@@ -8,6 +8,7 @@ the vision estimate for the vision node).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -40,7 +41,7 @@ class TaskSpec:
 def _polyline(corners: np.ndarray, spacing: float) -> np.ndarray:
     """Points every ~``spacing`` along straight segments through ``corners`` (2-D)."""
     points = [corners[0]]
-    for a, b in zip(corners[:-1], corners[1:]):
+    for a, b in itertools.pairwise(corners):
         count = max(1, math.ceil(np.linalg.norm(b - a) / spacing))
         points += [a + (b - a) * (i / count) for i in range(1, count + 1)]
     return np.array(points)

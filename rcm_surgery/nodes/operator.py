@@ -34,6 +34,7 @@ from rcm_surgery.core.task_paths import TaskSpec, to_frame, waypoints
 from rcm_surgery.nodes.common import (
     BASE_FRAME,
     CYCLE_QOS,
+    EVENTS_QOS,
     LATCHED_QOS,
     ParameterSpec,
     ValidatedParameters,
@@ -82,7 +83,7 @@ class OperatorNode(Node):
         self.pub_wrench = self.create_publisher(WrenchStamped, "/operator/wrench", CYCLE_QOS)
         self.pub_path = self.create_publisher(Path, "/surgical_task/path", LATCHED_QOS)
         self.pub_target = self.create_publisher(PointStamped, "/surgical_task/target", CYCLE_QOS)
-        self.pub_events = self.create_publisher(DiagnosticArray, "/experiment/events", LATCHED_QOS)
+        self.pub_events = self.create_publisher(DiagnosticArray, "/experiment/events", EVENTS_QOS)
         self.clients_ = {
             "register": self.create_client(Trigger, "/trajectory_generator/register_trocar"),
             "operative": self.create_client(Trigger, "/lwr/switch_to_operative"),

@@ -176,7 +176,7 @@ class TrajectoryGeneratorNode(Node):
 
     # -- cycle ----------------------------------------------------------------------------
     def _start_pending(self) -> None:
-        start, points, kind = self.pending_motion
+        _, points, kind = self.pending_motion
         self.pending_motion = None
         try:
             if kind == "target":
