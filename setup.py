@@ -15,9 +15,11 @@ ENTRY_POINTS = [
     "impedance_controller = rcm_surgery.nodes.impedance_controller:main",
     "nullspace_controller = rcm_surgery.nodes.nullspace_controller:main",
     "operator = rcm_surgery.nodes.operator:main",
+    "control_graph = rcm_surgery.nodes.control_graph:main",
     "recorder = rcm_surgery.nodes.recorder:main",
     "replay = rcm_surgery.nodes.replay:main",
     "rcm-bag-repair = rcm_surgery.recording.repair:main",
+    "rcm-analyze = rcm_surgery.analysis.cli:main",
 ]
 
 setup(

@@ -100,13 +100,15 @@ class Probe:
         self.executor.add_node(self.node)
         self.messages: dict[str, list] = {}
 
-    def record(self, msg_type, topic: str, qos=None, callback=None) -> list:
+    def record(self, msg_type, topic: str, qos=None, callback=None, keep: bool = True) -> list:
+        """Subscribe; messages go to the returned list (if ``keep``) and to ``callback``."""
         from rcm_surgery.nodes.common import CYCLE_QOS
 
         store = self.messages.setdefault(topic, [])
 
         def on_message(msg):
-            store.append(msg)
+            if keep:
+                store.append(msg)
             if callback is not None:
                 callback(msg)
 

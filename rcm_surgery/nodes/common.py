@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import array
 import math
 import signal
 import threading
@@ -66,16 +67,16 @@ class ParameterSpec:
     length: int | None = None  # required number of values of an array parameter
 
 
-def _finite_values(value: Any) -> bool:
-    values = value if isinstance(value, (list, tuple)) else [value]
-    return all(not isinstance(v, float) or math.isfinite(v) for v in values)
+def as_values(value: Any) -> list:
+    """A parameter value as a list (rclpy hands arrays over as array.array, lists or tuples)."""
+    return list(value) if isinstance(value, (list, tuple, array.array)) else [value]
 
 
 def validate_value(spec: ParameterSpec, value: Any, current: dict[str, Any]) -> str | None:
     """Why ``value`` is not acceptable for ``spec``, or None."""
-    if not _finite_values(value):
+    values = as_values(value)
+    if not all(not isinstance(v, float) or math.isfinite(v) for v in values):
         return f"{spec.name}: NaN or inf is not allowed"
-    values = list(value) if isinstance(value, (list, tuple)) else [value]
     if spec.length is not None and len(values) != spec.length:
         return f"{spec.name}: expected {spec.length} values, got {len(values)}"
     for v in values:
@@ -131,7 +132,8 @@ class ValidatedParameters:
         for parameter in parameters:
             if parameter.name == "use_sim_time" or parameter.name not in self.specs:
                 continue
-            proposed[parameter.name] = parameter.value
+            value = parameter.value
+            proposed[parameter.name] = list(value) if isinstance(value, array.array) else value
         for parameter in parameters:
             spec = self.specs.get(parameter.name)
             if spec is None:

@@ -1,0 +1,15 @@
+# For the tests: a fixed tool pose (Experiment 1's) and one 20 N elbow push towards +psi that
+# crosses psi_max_f, then released. Dynamic consistency and the swivel-limit response.
+name: test_elbow_push
+description: fixed tool pose, 20 N elbow push past swivel_max, released
+task_source: operator
+hand_damping: 40.0
+path_delay: 0.2
+intervals:
+  - {label: "held pose", from: 2.0, to: 13.0}
+timeline:
+  - {at: 0.0, action: set_parameter, node: nullspace_controller, name: swivel_min, value: -0.35}
+  - {at: 0.0, action: set_parameter, node: nullspace_controller, name: swivel_max, value: 0.35}
+  - {at: 0.0, action: target, position: [-0.46, 0.38, 0.11]}
+  - {at: 3.0, action: push, direction: +psi, force: 20.0, duration: 6.0, ramp: 0.5}
+  - {at: 13.0, action: end}

@@ -1,0 +1,57 @@
+"""control_graph: several of the package's nodes in one process on one executor (composition).
+
+    control_graph [--nodes robot_driver,trajectory_generator,...] --ros-args --params-file ...
+
+The same node classes as the separate executables; running them together removes the
+inter-process DDS hops from the control cycle (DESIGN.md section 2). Default: the driver,
+the three controllers and the operator. Give each node's parameter file with --params-file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+from rclpy.node import Node
+
+from rcm_surgery.nodes.common import spin_nodes
+
+
+def _factories() -> dict[str, Callable[[], Node]]:
+    from rcm_surgery.nodes.impedance_controller import ImpedanceControllerNode
+    from rcm_surgery.nodes.minimal_controller import MinimalController
+    from rcm_surgery.nodes.nullspace_controller import NullspaceControllerNode
+    from rcm_surgery.nodes.operator import OperatorNode
+    from rcm_surgery.nodes.robot_driver import RobotDriver
+    from rcm_surgery.nodes.trajectory_generator import TrajectoryGeneratorNode
+
+    return {
+        "robot_driver": RobotDriver,
+        "trajectory_generator": TrajectoryGeneratorNode,
+        "impedance_controller": ImpedanceControllerNode,
+        "nullspace_controller": NullspaceControllerNode,
+        "operator": OperatorNode,
+        "minimal_controller": MinimalController,
+    }
+
+
+DEFAULT_NODES = "robot_driver,trajectory_generator,impedance_controller,nullspace_controller,operator"
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if args is None else args)
+    split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    parser = argparse.ArgumentParser(prog="control_graph", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--nodes", default=DEFAULT_NODES, help=f"comma-separated node names (default {DEFAULT_NODES})")
+    options = parser.parse_args(argv[:split])
+    available = _factories()
+    names = [n.strip() for n in options.nodes.split(",") if n.strip()]
+    unknown = [n for n in names if n not in available]
+    if unknown or not names:
+        parser.error(f"unknown nodes {unknown}; available: {', '.join(available)}")
+    return spin_nodes([available[n] for n in names], ["control_graph", *argv[split:]])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,168 @@
+"""The paper's control graph over real DDS, lockstep: accuracy, dynamic consistency, swivel limits,
+live tuning, trocar registration and composition."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+
+from graph_helpers import GraphRun, run_graph
+from rcm_surgery.core.metrics import rcm_rmse, tool_tip_rmse
+from rcm_surgery.sim.experiment import load_experiment
+from rcm_surgery.sim.scene import load_scene
+from ros_helpers import new_domain
+
+PAPER_TABLE_II = {"tool_tip_rmse_mm": 1.6, "rcm_rmse_mm": 3.2}  # Table II, task 2 (the smallest)
+
+
+def _interval_metrics(run: GraphRun, experiment: str) -> dict[str, float]:
+    _, start, stop = load_experiment(experiment).intervals[0]
+    stamps = run.stamps(start, stop)
+    actual = np.array(
+        [[run.tool[s].pose.position.x, run.tool[s].pose.position.y, run.tool[s].pose.position.z] for s in stamps]
+    )
+    desired = np.array(
+        [
+            [run.desired[s].pose.position.x, run.desired[s].pose.position.y, run.desired[s].pose.position.z]
+            for s in stamps
+        ]
+    )
+    return {
+        "samples": len(stamps),
+        "duration_s": (stamps[-1] - stamps[0]) * 1e-9,
+        "tool_tip_rmse_mm": tool_tip_rmse(actual, desired) * 1e3,
+        "rcm_rmse_mm": rcm_rmse(run.rcm(stamps)) * 1e3,
+    }
+
+
+@pytest.fixture(scope="module")
+def realistic_run(tmp_path_factory) -> GraphRun:
+    return run_graph(tmp_path_factory.mktemp("realistic"), new_domain(), "realistic", "experiment2_short")
+
+
+@pytest.fixture(scope="module")
+def ideal_run(tmp_path_factory) -> GraphRun:
+    return run_graph(tmp_path_factory.mktemp("ideal"), new_domain(), "ideal", "experiment2_short")
+
+
+def test_experiment2_accuracy_beats_table_ii(realistic_run, ideal_run, record_property):
+    realistic = _interval_metrics(realistic_run, "experiment2_short")
+    ideal = _interval_metrics(ideal_run, "experiment2_short")
+    print(f"\nExperiment 2 (short), task interval: realistic {realistic}, ideal {ideal}")
+    record_property("realistic", realistic)
+    record_property("ideal", ideal)
+    assert realistic["duration_s"] >= 10.0
+    assert realistic["tool_tip_rmse_mm"] < PAPER_TABLE_II["tool_tip_rmse_mm"]
+    assert realistic["rcm_rmse_mm"] < PAPER_TABLE_II["rcm_rmse_mm"]
+    for metrics in (realistic, ideal):
+        assert math.isfinite(metrics["tool_tip_rmse_mm"]) and metrics["tool_tip_rmse_mm"] > 0.0
+    # The elbow was pushed past both working limits during the task.
+    _, psi, _, force, lo, hi = realistic_run.swivel_series(2.0, 14.0)
+    assert psi.min() < lo.min() and psi.max() > hi.max()
+    assert force.min() < 0.0 < force.max()
+
+
+@pytest.mark.parametrize("profile", ["realistic", "ideal"])
+def test_trocar_registration_error_below_1mm(profile, realistic_run, ideal_run):
+    run = realistic_run if profile == "realistic" else ideal_run
+    point = run.trocar[-1].point
+    error = np.linalg.norm(np.array([point.x, point.y, point.z]) - load_scene().incision)
+    assert error < 1e-3, f"registration error {error * 1e3:.3f} mm"
+
+
+@pytest.fixture(scope="module")
+def push_run(tmp_path_factory) -> GraphRun:
+    return run_graph(tmp_path_factory.mktemp("push"), new_domain(), "ideal", "test_elbow_push")
+
+
+def test_dynamic_consistency_elbow_moves_tool_does_not(push_run):
+    t, psi, _, _, _, hi = push_run.swivel_series(2.0, 13.0)
+    push_start = 3.0
+    reach = t[np.argmax(psi >= hi)]  # first time psi reaches psi_max_f
+    assert reach > push_start
+    before = push_run.tip_errors(push_run.stamps(2.0, push_start)).max()
+    during = push_run.tip_errors(push_run.stamps(push_start, reach)).max()
+    psi_moved = psi[np.searchsorted(t, reach)] - psi[np.searchsorted(t, push_start)]
+    print(
+        f"\n20 N push: psi moved {math.degrees(psi_moved):.1f} deg, tool-tip error {before * 1e3:.3f} -> "
+        f"{during * 1e3:.3f} mm"
+    )
+    assert math.degrees(psi_moved) > 10.0
+    assert during - before < 0.5e-3
+
+
+def test_swivel_limit_opposes_the_push_and_recovers(push_run):
+    t, psi, _, force, _, hi = push_run.swivel_series(2.0, 13.0)
+    beyond = psi > hi
+    assert beyond.any(), "the push must cross psi_max_f"
+    # Beyond psi_max_f the virtual force opposes the (+psi) push ...
+    assert np.all(force[beyond & (t < 9.0)] < 0.0)
+    # ... and holds the overshoot: 20 N against k_psi = 150 N/rad is ~0.13 rad statically.
+    overshoot = (psi - hi).max()
+    assert 0.0 < overshoot < 0.25, f"overshoot {overshoot:.3f} rad"
+    # Released (push ends at 9 s), psi comes back towards the limit.
+    final = psi[-1] - hi[-1]
+    assert final < 0.5 * overshoot, f"final {final:.3f} rad vs overshoot {overshoot:.3f} rad"
+
+
+def _set(probe, node: str, name: str, value):
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    return probe.call(SetParameters, f"/{node}/set_parameters", request).results[0]
+
+
+def test_live_tuning_through_parameter_services(tmp_path):
+    rejected: dict[str, str] = {}
+    applied: list[float] = []
+
+    def tune(probe, run: GraphRun) -> None:
+        if applied or not run.events or not any(a.status[0].message == "operative" for a in run.events):
+            return
+        if not run.tool or max(run.tool) * 1e-9 < run.operative + 7.0:
+            return
+        for label, node, name, value in (
+            ("negative stiffness", "impedance_controller", "stiffness", [-1.0, 3000.0, 3000.0, 300.0, 300.0, 300.0]),
+            ("NaN damping", "impedance_controller", "damping", [math.nan, 30.0, 30.0, 3.5, 3.5, 3.5]),
+            ("wrong size", "impedance_controller", "stiffness", [3000.0, 3000.0]),
+            ("swivel_min >= swivel_max", "nullspace_controller", "swivel_min", 1.0),
+            ("negative k_psi", "nullspace_controller", "k_psi", -5.0),
+        ):
+            result = _set(probe, node, name, value)
+            assert not result.successful, f"{label} was accepted"
+            rejected[label] = result.reason
+        result = _set(probe, "impedance_controller", "stiffness", [300.0, 300.0, 300.0, 300.0, 300.0, 300.0])
+        assert result.successful, result.reason
+        applied.append(max(run.tool) * 1e-9 - run.operative)
+
+    run = run_graph(tmp_path, new_domain(), "ideal", "experiment2_short", during=tune)
+    assert set(rejected) == {
+        "negative stiffness",
+        "NaN damping",
+        "wrong size",
+        "swivel_min >= swivel_max",
+        "negative k_psi",
+    }
+    assert all(reason for reason in rejected.values()), rejected
+    changed = applied[0]
+    stiff = run.tip_errors(run.stamps(changed - 4.0, changed))
+    soft = run.tip_errors(run.stamps(changed + 1.0, changed + 5.0))
+    print(
+        f"\ntranslational stiffness 3000 -> 300 N/m at {changed:.2f} s: RMS error {np.sqrt(np.mean(stiff**2)) * 1e3:.3f} -> "
+        f"{np.sqrt(np.mean(soft**2)) * 1e3:.3f} mm; rejected: {rejected}"
+    )
+    assert np.sqrt(np.mean(soft**2)) > 1.5 * np.sqrt(np.mean(stiff**2))
+
+
+def test_composed_process_matches_separate_processes(tmp_path, ideal_run):
+    composed = run_graph(tmp_path, new_domain(), "ideal", "experiment2_short", composed=True)
+    common = sorted(set(composed.tool) & set(ideal_run.tool))
+    assert len(common) > 5000
+    difference = max(
+        abs(getattr(composed.tool[s].pose.position, axis) - getattr(ideal_run.tool[s].pose.position, axis))
+        for s in common
+        for axis in "xyz"
+    )
+    assert difference == 0.0, f"composed and separate runs differ by up to {difference:.3e} m"
