@@ -16,8 +16,12 @@ ENTRY_POINTS = [
     "nullspace_controller = rcm_surgery.nodes.nullspace_controller:main",
     "operator = rcm_surgery.nodes.operator:main",
     "control_graph = rcm_surgery.nodes.control_graph:main",
+    "rcm-progress = rcm_surgery.tools.progress:main",
     "recorder = rcm_surgery.nodes.recorder:main",
     "replay = rcm_surgery.nodes.replay:main",
+    "camera = rcm_surgery.nodes.camera:main",
+    "vision = rcm_surgery.nodes.vision:main",
+    "calibrator = rcm_surgery.nodes.calibrator:main",
     "rcm-bag-repair = rcm_surgery.recording.repair:main",
     "rcm-analyze = rcm_surgery.analysis.cli:main",
 ]

@@ -11,4 +11,7 @@ nullspace_controller:
     d_psi_free: 50.0            # N s/rad
     compliance_enabled: true
     use_feasible_range: true
-    feasible_margin: 0.05       # rad
+    # rad kept between the working and the feasible limits; larger than the expected overshoot
+    # beyond a working limit (a 20 N push against k_psi = 150 N/rad: ~0.13 rad), so that a push
+    # past psi_max_f does not reach a joint limit where the feasible range is narrow.
+    feasible_margin: 0.25

@@ -15,7 +15,11 @@ robot_driver:
     # Initial configuration: tool pose + swivel angle (analytic IK), or initial_joint_positions (7 values).
     initial_joint_positions: [0.0]
     initial_tool_position: [-0.4502, 0.3633, 0.2081]  # 5 cm above the incision, along the Exp. 1 tool axis
-    initial_tool_rpy: [-2.95, 0.03, 0.36]
+    # The paper's X_Rd = (-2.95, 0.03, 0.36) rad turned about its own tool axis by -2.197 rad: the
+    # same tool axis (the tool is axisymmetric; Eq. 5-6 leave the roll as it is), but joint A6 at
+    # ~0 deg instead of 126 deg, which keeps psi = 0 +- 0.35 rad feasible along all three
+    # Experiment 2 tasks (with the paper's roll the S task's feasible interval closes in on psi = 0).
+    initial_tool_rpy: [3.0529, -0.1727, 2.5618]
     initial_swivel: 0.0
     initial_arm_configuration: [1, -1, 1]
     diagnostics_period: 0.1        # sim s

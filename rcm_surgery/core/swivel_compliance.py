@@ -35,7 +35,7 @@ class SwivelComplianceParameters:
     d_psi_free: float = 0.0  # N s/rad
     compliance_enabled: bool = True  # False: F_psi_z = 0 (Experiment 1 after 105 s)
     use_feasible_range: bool = True  # clamp the working limits into the feasible interval
-    feasible_margin: float = 0.05  # rad kept between working and feasible limits
+    feasible_margin: float = 0.25  # rad kept between working and feasible limits (> push overshoot)
 
     def validate(self) -> None:
         values = (self.swivel_min, self.swivel_max, self.k_psi, self.d_psi, self.d_psi_free, self.feasible_margin)

@@ -42,7 +42,7 @@ PARAMETERS = (
     ),
     ParameterSpec("compliance_enabled", True, "False sets F_psi_z = 0 (Experiment 1 after 105 s)"),
     ParameterSpec("use_feasible_range", True, "clamp the working limits into the feasible interval holding psi"),
-    ParameterSpec("feasible_margin", 0.05, "rad kept between working and feasible limits", low=0.0, high=1.0),
+    ParameterSpec("feasible_margin", 0.25, "rad kept between working and feasible limits", low=0.0, high=1.0),
 )
 
 

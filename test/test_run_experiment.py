@@ -1,0 +1,46 @@
+"""The main job end to end: scripts/run_experiment.sh --short on this checkout."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+from ros_helpers import ROOT, new_domain
+
+
+def _processes_in_domain(domain: int) -> list[int]:
+    """PIDs of live processes started with ROS_DOMAIN_ID=domain (only ours use it)."""
+    found = []
+    needle = f"ROS_DOMAIN_ID={domain}".encode()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                if needle in (entry / "environ").read_bytes().split(b"\0"):
+                    found.append(int(entry.name))
+            except OSError:
+                continue
+    return found
+
+
+def test_short_experiment_runs_records_and_analyses(tmp_path):
+    domain = new_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    before = set((ROOT / "runs").glob("*")) if (ROOT / "runs").exists() else set()
+    result = subprocess.run([str(ROOT / "scripts" / "run_experiment.sh"), "--short"], cwd=ROOT, env=env,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    runs = sorted(set((ROOT / "runs").glob("experiment2_short-*")) - before)
+    assert len(runs) == 1, runs
+    run = runs[0]
+    assert (run / "bag" / "metadata.yaml").is_file() and list((run / "bag").glob("*.mcap"))
+    assert (run / "experiment.yaml").is_file() and (run / "parameters" / "impedance_controller.yaml").is_file()
+    report = (run / "analysis" / "report.md").read_text()
+    assert "Table II" in report
+    metrics = json.loads((run / "analysis" / "metrics.json").read_text())
+    assert metrics
+    figures = list((run / "analysis").glob("*.png"))
+    assert len(figures) >= 5 and all(f.stat().st_size > 10_000 for f in figures)
+    assert "sim" in result.stdout and "operative" in result.stdout  # progress lines
+    assert _processes_in_domain(domain) == [], "processes left running"
