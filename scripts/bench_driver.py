@@ -14,9 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
-import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -27,7 +26,8 @@ sys.path.insert(0, str(ROOT / "test"))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from ros_helpers import Probe, node_command, ros_env  # noqa: E402
+
+from ros_helpers import Probe, node_command, processes, ros_env  # noqa: E402
 
 
 def _status(array: DiagnosticArray, name: str) -> dict[str, str] | None:
@@ -54,11 +54,8 @@ def run(domain: int, seconds: float, synchronization: str, rate: float) -> dict:
         "-p",
         "diagnostics_period:=0.5",
     )
-    procs = [
-        subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        for cmd in (driver, node_command("minimal_controller"))
-    ]
-    try:
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_driver_"))
+    with processes([driver, node_command("minimal_controller")], env, log_dir) as procs:
         probe.spin_until(
             lambda: bool(diagnostics) and _status(diagnostics[-1], "task_torque") is not None,
             60,
@@ -74,15 +71,7 @@ def run(domain: int, seconds: float, synchronization: str, rate: float) -> dict:
         cpu = [handle.cpu_percent(None) for handle in handles]
         wall = time.monotonic() - start_wall
         end, task = _status(diagnostics[-1], "robot"), _status(diagnostics[-1], "task_torque")
-    finally:
-        for proc in procs:
-            proc.send_signal(signal.SIGINT)
-        for proc in procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-        probe.close()
+    probe.close()
     cycles = int(task["cycles"]) - int(start_task["cycles"])
     missed = int(task["missed_cycles"]) - int(start_task["missed_cycles"])
     sim = float(end["sim_time"]) - float(start["sim_time"])

@@ -16,9 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
-import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -31,7 +30,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 from graph_helpers import graph_commands  # noqa: E402
-from ros_helpers import Probe, ros_env  # noqa: E402
+from ros_helpers import Probe, processes, ros_env  # noqa: E402
 
 STREAMS = ("task_torque", "nullspace_torque", "operator_wrench")
 
@@ -44,51 +43,53 @@ def run(domain: int, synchronization: str, rate: float, composed: bool, experime
     probe = Probe(domain, "bench_graph_probe")
     diagnostics = probe.record(DiagnosticArray, "/diagnostics")
     commands = graph_commands("ideal", experiment, composed)
-    driver_args = ["-p", f"robot_driver:synchronization:={synchronization}", "-p", f"robot_driver:control_rate:={rate}",
-                   "-p", "robot_driver:diagnostics_period:=0.5"]
+    driver_args = [
+        "-p",
+        f"robot_driver:synchronization:={synchronization}",
+        "-p",
+        f"robot_driver:control_rate:={rate}",
+        "-p",
+        "robot_driver:diagnostics_period:=0.5",
+    ]
     commands[0] = commands[0] + driver_args
     env = ros_env(domain)
-    procs = [subprocess.Popen(c, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True) for c in commands]
-    handles = [psutil.Process(p.pid) for p in procs]
-    for handle in handles:
-        handle.cpu_percent(None)
-    operator = procs[0] if composed else procs[-1]
-    start = time.monotonic()
-    try:
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_graph_"))
+    with processes(commands, env, log_dir) as procs:
+        handles = [psutil.Process(p.pid) for p in procs]
+        for handle in handles:
+            handle.cpu_percent(None)
+        operator = procs[0] if composed else procs[-1]
+        start = time.monotonic()
+        cpu = [0.0] * len(procs)
         while operator.poll() is None and time.monotonic() - start < 600:
-            probe.spin(0.2)
-            cpu_now = [h.cpu_percent(None) for h in handles]
-            if diagnostics:
-                cpu = cpu_now
+            probe.spin(1.0)
+            cpu = [h.cpu_percent(None) for h in handles]  # the last second before the end
         wall = time.monotonic() - start
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for proc in procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-        probe.close()
+    probe.close()
     status = _statuses(diagnostics[-1])
     names = ["control_graph"] if composed else [Path(c[0]).name for c in commands]
     result = {
-        "synchronization": synchronization, "control_rate_hz": rate, "composed": composed,
-        "operator_exit_code": operator.returncode, "wall_s": wall,
-        "sim_s": float(status["robot"]["sim_time"]), "mode_at_end": status["robot"]["mode"],
+        "synchronization": synchronization,
+        "control_rate_hz": rate,
+        "composed": composed,
+        "operator_exit_code": operator.returncode,
+        "wall_s": wall,
+        "sim_s": float(status["robot"]["sim_time"]),
+        "mode_at_end": status["robot"]["mode"],
         "watchdog_trips": int(status["robot"]["watchdog_trips"]),
-        "cpu_percent_last_window": dict(zip(names, cpu, strict=True)),
+        "cpu_percent_last_second": dict(zip(names, cpu, strict=True)),
     }
     result["sim_seconds_per_wall_second"] = result["sim_s"] / wall
     for stream in STREAMS:
         s = status.get(stream)
         if s is not None:
             cycles = int(s["cycles"])
-            result[stream] = {"cycles": cycles, "missed_fraction": int(s["missed_cycles"]) / max(cycles, 1),
-                              "latency_p50_us": float(s["run_latency_p50_us"]),
-                              "latency_p99_us": float(s["run_latency_p99_us"])}
+            result[stream] = {
+                "cycles": cycles,
+                "missed_fraction": int(s["missed_cycles"]) / max(cycles, 1),
+                "latency_p50_us": float(s["run_latency_p50_us"]),
+                "latency_p99_us": float(s["run_latency_p99_us"]),
+            }
     return result
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import random_configurations
 
+from conftest import random_configurations
 from rcm_surgery.core.nullspace import (
     inertia_weighted_projector,
     nullspace_torque,
@@ -91,3 +91,27 @@ def test_secondary_task_subtracts_external_torque(robot):
     np.testing.assert_allclose((state.elbow_jacobian.T @ force)[2:], 0.0, atol=1e-12)
     with pytest.raises(ValueError, match="external_torque"):
         secondary_task_torque(state.elbow_jacobian, force, np.zeros(6))
+
+
+def test_controller_applies_eq14_only_when_compliance_is_enabled(robot):
+    from rcm_surgery.core.swivel_compliance import SwivelComplianceController, SwivelComplianceParameters
+    from rcm_surgery.core.swivel_ik import ArmConfiguration, inverse_kinematics
+
+    tip, rotation = np.array([-0.46, 0.38, 0.11]), pin.rpy.rpyToMatrix(3.0529, -0.1727, 2.5618)
+    q = inverse_kinematics(robot, tip, rotation, 0.3, ArmConfiguration(1, -1, 1))  # psi = 0.3 > swivel_max
+    params = SwivelComplianceParameters(swivel_min=-0.2, swivel_max=0.2, use_feasible_range=False, d_psi_free=0.0)
+    controller = SwivelComplianceController(robot, params)
+    out = controller.step(q, np.zeros(7), np.zeros(7))
+    assert out.psi == pytest.approx(0.3, abs=1e-9)
+    assert out.force == pytest.approx(150.0 * (0.2 - 0.3))  # Eq. 14 beyond psi_max_f, at rest
+    params.compliance_enabled = False
+    assert controller.step(q, np.zeros(7), np.zeros(7)).force == 0.0
+    # Between the limits only the (optional) free-zone damping acts, against psi_dot.
+    inside = inverse_kinematics(robot, tip, rotation, 0.0, ArmConfiguration(1, -1, 1))
+    params.compliance_enabled, params.d_psi_free = True, 50.0
+    state = robot.compute(inside, dynamics=False)
+    swivel = swivel_state(state.shoulder, state.elbow, state.wrist)
+    dq = np.linalg.pinv(swivel_jacobian(swivel, state.elbow_jacobian, state.wrist_jacobian)[None, :])[:, 0] * 0.1
+    out = controller.step(inside, dq, np.zeros(7))
+    assert out.psi_dot == pytest.approx(0.1, rel=1e-6)
+    assert out.force == pytest.approx(-5.0, rel=1e-6)

@@ -18,6 +18,6 @@ timeline:
   - {at: 48.0, action: push, direction: +psi, force: 20.0, duration: 18.0, ramp: 1.0}
   - {at: 78.0, action: push, direction: -psi, force: 15.0, duration: 12.0, ramp: 1.0}
   - {at: 105.0, action: set_parameter, node: nullspace_controller, name: compliance_enabled, value: false}
-  - {at: 110.0, action: push, direction: +psi, force: 15.0, duration: 14.0, ramp: 1.0}
-  - {at: 130.0, action: push, direction: -psi, force: 15.0, duration: 14.0, ramp: 1.0}
+  - {at: 110.0, action: push, direction: +psi, force: 15.0, duration: 3.0, ramp: 0.5}
+  - {at: 125.0, action: push, direction: -psi, force: 15.0, duration: 5.0, ramp: 0.5}
   - {at: 150.0, action: end}

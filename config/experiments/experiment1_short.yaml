@@ -13,5 +13,5 @@ timeline:
   - {at: 0.0, action: target, position: [-0.46, 0.38, 0.11]}
   - {at: 2.0, action: push, direction: +psi, force: 20.0, duration: 5.0, ramp: 0.5}
   - {at: 8.0, action: set_parameter, node: nullspace_controller, name: compliance_enabled, value: false}
-  - {at: 9.0, action: push, direction: +psi, force: 15.0, duration: 5.0, ramp: 0.5}
+  - {at: 9.0, action: push, direction: +psi, force: 15.0, duration: 3.0, ramp: 0.5}
   - {at: 16.0, action: end}

@@ -106,11 +106,12 @@ class SwivelComplianceController:
             psi = swivel.psi
             psi_dot = float(swivel_jacobian(swivel, state.elbow_jacobian, state.wrist_jacobian) @ state.dq)
             limits = self.working_limits(psi, feasible)
-            force = 0.0
             if self.params.compliance_enabled:
                 force = swivel_virtual_force(psi, psi_dot, limits[0], limits[1], self.params.k_psi, self.params.d_psi)
                 if limits[0] < psi < limits[1]:
                     force -= self.params.d_psi_free * psi_dot
+            else:  # Eq. 14 off (F_psi_z = 0); the extension's damping, a stand-in for friction, stays
+                force = -self.params.d_psi_free * psi_dot
             self._last_psi = psi
         tau_s = secondary_task_torque(state.elbow_jacobian, swivel_force_vector(force, swivel), tau_ext)
         return SwivelOutput(
