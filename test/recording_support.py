@@ -14,9 +14,10 @@ from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from ros_helpers import new_domain, use_domain
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+
+from ros_helpers import new_domain, use_domain
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 

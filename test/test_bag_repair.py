@@ -13,12 +13,12 @@ import yaml
 from mcap.reader import make_reader
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from recording_support import TYPESTORE, Spinner, cdr, read_bag, remove_stale_segments, ros_context, shm_segments
-from ros_helpers import node_command, processes, ros_env, wait_for
 from sensor_msgs.msg import JointState
 
 from rcm_surgery.recording import BagWriter, repair_bag, scan_mcap
 from rcm_surgery.recording.reader import BagReader, is_finished
+from recording_support import TYPESTORE, Spinner, cdr, read_bag, remove_stale_segments, ros_context, shm_segments
+from ros_helpers import node_command, processes, ros_env, wait_for
 
 REPAIR = str(Path(sys.executable).parent / "rcm-bag-repair")
 JS = "sensor_msgs/msg/JointState"

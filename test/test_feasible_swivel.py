@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import random_configurations
 
+from conftest import random_configurations
 from rcm_surgery.core.feasible_swivel import SwivelLimits, containing_interval, feasible_swivel_intervals
 from rcm_surgery.core.swivel import swivel_angle, swivel_singular
 from rcm_surgery.core.swivel_ik import state_parameterization

@@ -3,8 +3,8 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import random_configurations
 
+from conftest import random_configurations
 from rcm_surgery.core.impedance import cartesian_compliance_torque, pose_error
 
 K = np.array([3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0])

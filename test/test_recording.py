@@ -16,8 +16,6 @@ from mcap.reader import make_reader
 from nav_msgs.msg import Path as PathMsg
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from recording_support import Spinner, read_bag, ros_context
-from ros_helpers import ROOT, node_command, processes, ros_env, wait_for
 from rosbags.typesys import get_types_from_msg
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
@@ -26,6 +24,8 @@ from rcm_surgery.recording import BagError, BagWriter
 from rcm_surgery.recording.msgdefs import DELIMITER, message_definition, msg_dependencies
 from rcm_surgery.recording.throttle import RateGate
 from rcm_surgery.recording.topics import select_topics
+from recording_support import Spinner, read_bag, ros_context
+from ros_helpers import ROOT, node_command, processes, ros_env, wait_for
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from recording_support import TYPESTORE, Spinner, cdr, ros_context
-from ros_helpers import ROOT, node_command, processes, ros_env, wait_for
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from rcm_surgery.recording import BagWriter
 from rcm_surgery.recording.playback import PlaybackClock
+from recording_support import TYPESTORE, Spinner, cdr, ros_context
+from ros_helpers import ROOT, node_command, processes, ros_env, wait_for
 
 T0 = 5 * 10**9  # bag time of the first message
 JOINT_PERIOD = 10**7  # 100 Hz

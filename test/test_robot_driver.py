@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
-from ros_helpers import ROOT, Probe, new_domain, node_command, processes, ros_env
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from rcm_surgery.nodes.common import LATCHED_QOS, stamp_ns
+from ros_helpers import ROOT, Probe, new_domain, node_command, processes, ros_env
 
 PARAMS = str(ROOT / "config" / "robot_driver.yaml")
 

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import random_configurations
 
+from conftest import random_configurations
 from rcm_surgery.core.swivel import swivel_angle, swivel_jacobian, swivel_singular, swivel_state
 from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError, inverse_kinematics
 
