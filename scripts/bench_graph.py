@@ -96,7 +96,7 @@ def run(domain: int, synchronization: str, rate: float, composed: bool, experime
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", type=Path, default=ROOT / "bench_results/bench_graph.json")
-    parser.add_argument("--experiment", default="experiment2_short")
+    parser.add_argument("--experiment", default="experiment2_operator_short")
     parser.add_argument("--domain", type=int, default=180)
     args = parser.parse_args()
     configurations = {

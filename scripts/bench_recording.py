@@ -28,7 +28,7 @@ from ros_helpers import node_command, processes, ros_env  # noqa: E402
 
 
 def run_once(domain: int, record: bool, camera: bool, work: Path) -> dict:
-    commands = graph_commands("ideal", "experiment2_short", composed=False)
+    commands = graph_commands("ideal", "experiment2_operator_short", composed=False)
     extra = []
     if camera:
         extra.append(node_command("camera", *params("camera")))
@@ -66,7 +66,7 @@ def main() -> None:
     base = statistics.median(r["wall_s"] for r in runs["without_recorder"])
     recorded = statistics.median(r["wall_s"] for r in runs["with_recorder"])
     result = {
-        "experiment": "experiment2_short (16 s of sim time), lockstep 500 Hz, separate processes",
+        "experiment": "experiment2_operator_short (16 s of sim time), lockstep 500 Hz, separate processes",
         "camera_rendering_30hz": camera,
         "runs": runs,
         "median_wall_s": {"without_recorder": base, "with_recorder": recorded},

@@ -1,20 +1,23 @@
 #!/usr/bin/env bash
 # The main job: run one of the paper's experiments in simulation, record it, analyse it.
 #
-#   scripts/run_experiment.sh [NAME] [--short] [--profile ideal|realistic] [--composed] [--list]
+#   scripts/run_experiment.sh [NAME] [--short] [--profile ideal|realistic] [--composed]
+#                             [--calibration FILE] [--list]
 #
 # NAME: an experiment of config/experiments (default experiment2: the three tasks of Table II;
 # experiment1: Table I). --short runs NAME_short. Starts every node through its own script in
 # scripts/, records everything to a rosbag2 MCAP bag, shows progress, stops all processes
 # (also on Ctrl-C), analyses the bag and prints the tables. Leaves runs/<name>-<stamp>/ with
-# the bag, the report, the figures and the parameters used.
+# the bag, the report, the figures and the parameters used. Experiments whose task path comes
+# from the vision node first calibrate the board and camera to the robot (calibrator: the tool
+# tip touches four board corners), unless --calibration reuses an earlier calibration.yaml.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 "$here/setup.sh"
 . "$here/env.sh"
 cd "$RCM_ROOT"
 
-name=experiment2 short=0 profile=realistic composed=0
+name=experiment2 short=0 profile=realistic composed=0 calibration=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --list)
@@ -25,7 +28,8 @@ while [ $# -gt 0 ]; do
     --short) short=1 ;;
     --profile) profile="$2"; shift ;;
     --composed) composed=1 ;;
-    -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --calibration) calibration="$(realpath "$2")"; shift ;;
+    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "run_experiment: unknown option $1" >&2; exit 2 ;;
     *) name="$1" ;;
   esac
@@ -64,9 +68,23 @@ start() {  # start LOG SCRIPT ARGS...: a node in the background, its PID remembe
   pids+=("$!")
 }
 
+vision=$(sed -n 's/^task_source: *\([a-z]*\).*/\1/p' "$experiment")
+if [ "$vision" = vision ]; then
+  if [ -n "$calibration" ]; then
+    cp "$calibration" "$run/calibration.yaml"
+  else
+    echo "run_experiment: calibrating board and camera (the tool tip touches the board corners)"
+    start calibration_driver "$here/robot_driver.sh" -p "profile:=$profile" -p "lockstep_inputs:=[operator_wrench]"
+    start calibration_camera "$here/camera.sh"
+    "$here/calibrator.sh" -p "output:=$run/calibration.yaml" >"$run/logs/calibrator.log" 2>&1 \
+      || { echo "run_experiment: calibration failed; see $run/logs/calibrator.log" >&2; exit 1; }
+    grep -E "residual|written" "$run/logs/calibrator.log" | sed 's/^.*\]: /  /'
+    cleanup
+  fi
+fi
+
 start recorder "$here/recorder.sh" -p "output:=$run/bag"
 sleep 1
-vision=$(sed -n 's/^task_source: *\([a-z]*\).*/\1/p' "$experiment")
 if [ "$composed" = 1 ]; then
   # One process, one executor: run_node.sh adds RCM_PARAMS_FILE, the other nodes' files follow.
   RCM_PARAMS_FILE=config/robot_driver.yaml start control_graph "$here/run_node.sh" control_graph \
@@ -82,7 +100,7 @@ else
 fi
 if [ "$vision" = vision ]; then
   start camera "$here/camera.sh"
-  start vision "$here/vision.sh"
+  start vision "$here/vision.sh" -p "calibration:=$RCM_ROOT/$run/calibration.yaml"
 fi
 operator_pid="${pids[-1]}"
 [ "$vision" = vision ] && operator_pid="${pids[-3]}"

@@ -24,12 +24,23 @@ def params(node: str) -> list[str]:
     return ["--params-file", str(ROOT / "config" / f"{node}.yaml")]
 
 
-def graph_commands(profile: str, experiment: str, composed: bool) -> list[list[str]]:
+def graph_commands(profile: str, experiment: str, composed: bool, calibration: Path | None = None) -> list[list[str]]:
+    """The graph's processes, the operator last among them (or the composed process first).
+
+    With ``calibration`` (a calibrator's file) the camera and vision nodes are appended.
+    """
     overrides = {"robot_driver": ["-p", f"profile:={profile}"], "operator": ["-p", f"experiment:={experiment}"]}
     if composed:
         args = [a for node in GRAPH for a in params(node)] + [a for node in GRAPH for a in overrides.get(node, [])]
-        return [[node_command("control_graph")[0], "--nodes", ",".join(GRAPH), "--ros-args", *args]]
-    return [node_command(node, *params(node), *overrides.get(node, [])) for node in GRAPH]
+        commands = [[node_command("control_graph")[0], "--nodes", ",".join(GRAPH), "--ros-args", *args]]
+    else:
+        commands = [node_command(node, *params(node), *overrides.get(node, [])) for node in GRAPH]
+    if calibration is not None:
+        commands += [
+            node_command("camera", *params("camera")),
+            node_command("vision", *params("vision"), "-p", f"calibration:={calibration}"),
+        ]
+    return commands
 
 
 @dataclass
@@ -104,6 +115,7 @@ def run_graph(
     composed: bool = False,
     during: Callable[[Probe, GraphRun], None] | None = None,
     timeout: float = 300.0,
+    calibration: Path | None = None,
 ) -> GraphRun:
     """Start the graph, record until the operator ends the run, stop everything."""
     run = GraphRun()
@@ -122,7 +134,7 @@ def run_graph(
     log_dir.mkdir(exist_ok=True)
     operator_index = 0 if composed else GRAPH.index("operator")
     try:
-        with processes(graph_commands(profile, experiment, composed), ros_env(domain), log_dir) as procs:
+        with processes(graph_commands(profile, experiment, composed, calibration), ros_env(domain), log_dir) as procs:
             deadline = time.monotonic() + timeout
             while procs[operator_index].poll() is None and time.monotonic() < deadline:
                 probe.spin(0.05)

@@ -41,17 +41,17 @@ def _interval_metrics(run: GraphRun, experiment: str) -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def realistic_run(tmp_path_factory) -> GraphRun:
-    return run_graph(tmp_path_factory.mktemp("realistic"), new_domain(), "realistic", "experiment2_short")
+    return run_graph(tmp_path_factory.mktemp("realistic"), new_domain(), "realistic", "experiment2_operator_short")
 
 
 @pytest.fixture(scope="module")
 def ideal_run(tmp_path_factory) -> GraphRun:
-    return run_graph(tmp_path_factory.mktemp("ideal"), new_domain(), "ideal", "experiment2_short")
+    return run_graph(tmp_path_factory.mktemp("ideal"), new_domain(), "ideal", "experiment2_operator_short")
 
 
 def test_experiment2_accuracy_beats_table_ii(realistic_run, ideal_run, record_property):
-    realistic = _interval_metrics(realistic_run, "experiment2_short")
-    ideal = _interval_metrics(ideal_run, "experiment2_short")
+    realistic = _interval_metrics(realistic_run, "experiment2_operator_short")
+    ideal = _interval_metrics(ideal_run, "experiment2_operator_short")
     print(f"\nExperiment 2 (short), task interval: realistic {realistic}, ideal {ideal}")
     record_property("realistic", realistic)
     record_property("ideal", ideal)
@@ -137,7 +137,7 @@ def test_live_tuning_through_parameter_services(tmp_path):
         assert result.successful, result.reason
         applied.append(max(run.tool) * 1e-9 - run.operative)
 
-    run = run_graph(tmp_path, new_domain(), "ideal", "experiment2_short", during=tune)
+    run = run_graph(tmp_path, new_domain(), "ideal", "experiment2_operator_short", during=tune)
     assert set(rejected) == {
         "negative stiffness",
         "NaN damping",
@@ -150,14 +150,14 @@ def test_live_tuning_through_parameter_services(tmp_path):
     stiff = run.tip_errors(run.stamps(changed - 4.0, changed))
     soft = run.tip_errors(run.stamps(changed + 1.0, changed + 5.0))
     print(
-        f"\ntranslational stiffness 3000 -> 300 N/m at {changed:.2f} s: RMS error {np.sqrt(np.mean(stiff**2)) * 1e3:.3f} -> "
-        f"{np.sqrt(np.mean(soft**2)) * 1e3:.3f} mm; rejected: {rejected}"
+        f"\ntranslational stiffness 3000 -> 300 N/m at {changed:.2f} s: RMS error "
+        f"{np.sqrt(np.mean(stiff**2)) * 1e3:.3f} -> {np.sqrt(np.mean(soft**2)) * 1e3:.3f} mm; rejected: {rejected}"
     )
     assert np.sqrt(np.mean(soft**2)) > 1.5 * np.sqrt(np.mean(stiff**2))
 
 
 def test_composed_process_matches_separate_processes(tmp_path, ideal_run):
-    composed = run_graph(tmp_path, new_domain(), "ideal", "experiment2_short", composed=True)
+    composed = run_graph(tmp_path, new_domain(), "ideal", "experiment2_operator_short", composed=True)
     common = sorted(set(composed.tool) & set(ideal_run.tool))
     assert len(common) > 5000
     difference = max(

@@ -28,8 +28,14 @@ def test_short_experiment_runs_records_and_analyses(tmp_path):
     domain = new_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     before = set((ROOT / "runs").glob("*")) if (ROOT / "runs").exists() else set()
-    result = subprocess.run([str(ROOT / "scripts" / "run_experiment.sh"), "--short"], cwd=ROOT, env=env,
-                            capture_output=True, text=True, timeout=600)
+    result = subprocess.run(
+        [str(ROOT / "scripts" / "run_experiment.sh"), "--short"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     runs = sorted(set((ROOT / "runs").glob("experiment2_short-*")) - before)
     assert len(runs) == 1, runs

@@ -3,7 +3,7 @@
 # elbow past psi_min_f and then psi_max_f.
 name: experiment2
 description: semicircle, S and triangle through the trocar, elbow pushed past both working limits
-task_source: operator     # vision: the vision node provides the paths
+task_source: vision       # the vision node provides the paths (operator: the operator does)
 hand_damping: 40.0
 path_delay: 0.2
 # Table II's three tasks (times after the operative switch). Each interval starts when the

@@ -1,7 +1,7 @@
 # A 14 s variant of Experiment 2 (one task) for tests and --short runs.
 name: experiment2_short
 description: semicircle through the trocar, elbow pushed past both working limits
-task_source: operator
+task_source: vision       # the vision node provides the path (operator: the operator does)
 hand_damping: 40.0
 path_delay: 0.2
 # Evaluation intervals start at the task's first waypoint: the path starts 0.2 s after the

@@ -87,3 +87,9 @@ def waypoints(spec: TaskSpec) -> np.ndarray:
 def to_frame(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
     """Points (n, 3) mapped by a 4x4 homogeneous transform."""
     return points @ transform[:3, :3].T + transform[:3, 3]
+
+
+def task_path(spec: TaskSpec, repetitions: int, base_board: np.ndarray) -> np.ndarray:
+    """(n, 3) waypoints of a task, traversed ``repetitions`` times, in the base frame for T_base_board."""
+    spec = TaskSpec(spec.shape, spec.size, spec.center, spec.spacing, spec.depth_amplitude, int(repetitions))
+    return to_frame(waypoints(spec), base_board)

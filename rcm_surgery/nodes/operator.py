@@ -30,7 +30,7 @@ from std_srvs.srv import Trigger
 
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.swivel import swivel_state
-from rcm_surgery.core.task_paths import TaskSpec, to_frame, waypoints
+from rcm_surgery.core.task_paths import task_path
 from rcm_surgery.nodes.common import (
     BASE_FRAME,
     CYCLE_QOS,
@@ -242,7 +242,7 @@ class OperatorNode(Node):
             self.operative_start = t
             self._event(stamp, "operative")
         elif action.kind == "task":
-            self._publish_task(action, stamp)
+            self._publish_task(action, blocked)
         elif action.kind == "target":
             msg = PointStamped()
             msg.header.frame_id, msg.header.stamp = BASE_FRAME, ns_stamp(stamp + int(self.experiment.path_delay * 1e9))
@@ -254,11 +254,7 @@ class OperatorNode(Node):
             self._event(stamp, "push", **{k: action.args[k] for k in ("direction", "force", "duration", "body")})
         elif action.kind == "set_parameter":
             node, name, value = action.args["node"], action.args["name"], action.args["value"]
-            client = self.parameter_clients.get(node)
-            if client is None:
-                client = self.parameter_clients[node] = self.create_client(SetParameters, f"/{node}/set_parameters")
-            request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-            self._call(blocked, f"set {node}.{name} = {value}", client, request)
+            self._set_parameters(blocked, node, {name: value})
             self._event(stamp, "set_parameter", node=node, name=name, value=value)
         elif action.kind == "end":
             self._event(stamp, "end")
@@ -277,18 +273,16 @@ class OperatorNode(Node):
             self._event(self.blocked["stamp"], "trocar registered", response=result.message)
         return True
 
-    def _publish_task(self, action: Action, stamp: int) -> None:
-        name = action.args["name"]
-        spec = self.experiment.tasks[name]
+    def _publish_task(self, action: Action, blocked: dict) -> None:
+        name, repetitions = action.args["name"], action.args["repetitions"]
+        stamp = blocked["stamp"]
         start = stamp + int(self.experiment.path_delay * 1e9)
         self._event(stamp, "task", name=name, start=f"{start * 1e-9:.3f}", source=self.experiment.task_source)
-        if self.experiment.task_source == "vision":
-            self._set_vision_task(name, action.args["repetitions"], start)
+        if self.experiment.task_source == "vision":  # the vision node builds the path from the board it sees
+            values = {"task": name, "repetitions": repetitions, "task_start": start * 1e-9}
+            self._set_parameters(blocked, "vision", values)
             return
-        spec = TaskSpec(
-            spec.shape, spec.size, spec.center, spec.spacing, spec.depth_amplitude, action.args["repetitions"]
-        )
-        points = to_frame(waypoints(spec), self.scene.board_pose)
+        points = task_path(self.experiment.tasks[name], repetitions, self.scene.board_pose)
         path = Path()
         path.header.frame_id, path.header.stamp = BASE_FRAME, ns_stamp(start)
         for point in points:
@@ -299,13 +293,15 @@ class OperatorNode(Node):
             path.poses.append(pose)
         self.pub_path.publish(path)
 
-    def _set_vision_task(self, name: str, repetitions: int, start: int) -> None:
-        action = Action(0.0, "set_parameter", {"node": "vision", "name": "task", "value": name})
-        self._start("action", action, self.blocked)
-        for key, value in (("repetitions", repetitions), ("task_start", start * 1e-9)):
-            self.blocked["actions"].appendleft(
-                ("action", Action(0.0, "set_parameter", {"node": "vision", "name": key, "value": value}))
-            )
+    def _set_parameters(self, blocked: dict, node: str, values: dict[str, Any]) -> None:
+        """One atomic set-parameters request to ``node``; the run fails if it is refused."""
+        client = self.parameter_clients.get(node)
+        if client is None:
+            client = self.parameter_clients[node] = self.create_client(SetParameters, f"/{node}/set_parameters")
+        request = SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
+        )
+        self._call(blocked, f"set {node} {values}", client, request)
 
 
 def main(args: list[str] | None = None) -> int:

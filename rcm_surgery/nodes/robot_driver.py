@@ -137,7 +137,11 @@ PARAMETERS = (
         length=3,
     ),
     ParameterSpec(
-        "initial_tool_rpy", [3.0529, -0.1727, 2.5618], "initial tool-tip roll, pitch, yaw (rad)", read_only=True, length=3
+        "initial_tool_rpy",
+        [3.0529, -0.1727, 2.5618],
+        "initial tool-tip roll, pitch, yaw (rad)",
+        read_only=True,
+        length=3,
     ),
     ParameterSpec(
         "initial_swivel", 0.0, "initial swivel angle (rad, Eq. 12)", low=-math.pi, high=math.pi, read_only=True

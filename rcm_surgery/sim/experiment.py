@@ -59,7 +59,8 @@ class Experiment:
         return max(a.at for a in self.actions if a.kind == "end")
 
 
-def _task_specs(tasks_file: str) -> dict[str, TaskSpec]:
+def task_specs(tasks_file: str = "tasks.yaml") -> dict[str, TaskSpec]:
+    """The task specs of a tasks file (config/tasks.yaml): shape, size, centre in the board frame."""
     data = load_yaml(tasks_file)
     center = np.array(data["center"], dtype=float)
     return {
@@ -108,7 +109,7 @@ def load_experiment(name: str) -> Experiment:
     """An experiment by name (config/experiments/<name>.yaml) or path; raises ValueError on bad content."""
     path = name if name.endswith(".yaml") else f"experiments/{name}.yaml"
     data = load_yaml(path)
-    tasks = _task_specs(data.get("tasks_file", "tasks.yaml"))
+    tasks = task_specs(data.get("tasks_file", "tasks.yaml"))
     actions = tuple(sorted((_action(a, tasks) for a in data["timeline"]), key=lambda a: a.at))
     if not any(a.kind == "end" for a in actions):
         raise ValueError(f"{path}: the timeline needs an 'end' action")

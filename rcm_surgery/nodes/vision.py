@@ -1,0 +1,399 @@
+"""vision: the ROS vision node of paper Sec. 4.2 / Fig. 6: ArUco board -> task path in the base frame.
+
+Detects the marker board in /camera/image_raw (cv2.aruco, subpixel corners), estimates its pose
+(matchImagePoints + solvePnP), gates it (reprojection error, number of markers), expresses it
+in the robot base with the calibration's T_base_camera (parameter ``calibration``, the file
+the calibrator wrote) and, for the current ``task`` of the tasks file, publishes the task path
+on /surgical_task/path (nav_msgs/Path in lwr_base_link, transient local, header.stamp =
+``task_start``): once the board pose is stable (``stable_count`` consistent estimates), again
+when the board moves, and whenever task / repetitions / task_start change (at once if the
+board is currently seen and stable, else as soon as it is). A path never comes from an
+estimate the gate refused; while the board is hidden the last path stays and /diagnostics
+("vision: board") says why.
+
+Also publishes /vision/board_pose (the board in the base frame, stamp of the image) and
+/vision/feedback (the camera image with P_t from /trocar, the desired path in green and the
+tool-tip trail from /lwr/tool_pose in blue, like Fig. 7 bottom; drawn only while someone
+subscribes). It never reads the simulator's true board pose and never gates the control loop.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import time
+from collections import deque
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo, Image
+
+from rcm_surgery.core.task_paths import task_path
+from rcm_surgery.nodes.common import (
+    BASE_FRAME,
+    LATCHED_QOS,
+    ParameterSpec,
+    ValidatedParameters,
+    ns_stamp,
+    spin_nodes,
+    stamp_ns,
+)
+from rcm_surgery.nodes.messages import fill_pose
+from rcm_surgery.sim.experiment import task_specs as load_tasks
+from rcm_surgery.vision.calibration import Calibration, load_calibration
+from rcm_surgery.vision.camera_model import CameraModel
+from rcm_surgery.vision.detection import BoardDetector, BoardSpec, BoardTracker, Gate
+from rcm_surgery.vision.overlay import draw_feedback
+
+# Images: reliable (large messages are fragmented), newest only, and transient local: a late
+# subscriber still gets the last frame (while lockstep holds the simulation no new one comes).
+IMAGE_QOS = QoSProfile(
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+STREAM_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+TRACKER_PARAMETERS = {"stable_count", "consistency_distance", "consistency_angle", "move_distance", "move_angle"}
+DICTIONARIES = ("DICT_4X4_50", "DICT_4X4_100", "DICT_5X5_50", "DICT_5X5_100", "DICT_6X6_50", "DICT_6X6_250")
+
+
+def _task_name(value: str, current: dict) -> str | None:
+    if value == "":
+        return None
+    try:
+        tasks = load_tasks(current.get("tasks_file", "tasks.yaml"))
+    except (OSError, ValueError, KeyError) as exc:
+        return f"task: cannot read the tasks file: {exc}"
+    return None if value in tasks else f"task: unknown task {value!r}, expected one of {sorted(tasks)} or ''"
+
+
+def _calibration_file(value: str, _: dict) -> str | None:
+    if value == "":
+        return None
+    try:
+        load_calibration(value)
+    except (ValueError, KeyError) as exc:
+        return f"calibration: {exc}"
+    return None
+
+
+def _dictionary(value: str, _: dict) -> str | None:
+    return None if value in DICTIONARIES else f"board_dictionary must be one of {list(DICTIONARIES)}"
+
+
+PARAMETERS = (
+    ParameterSpec(
+        "calibration", "", "calibration YAML of the calibrator (T_base_camera); '' = none", check=_calibration_file
+    ),
+    ParameterSpec(
+        "tasks_file", "tasks.yaml", "task shapes and centre in the board frame (config/ or a path)", read_only=True
+    ),
+    ParameterSpec("task", "", "current task (a key of the tasks file's 'tasks'), '' = none", check=_task_name),
+    ParameterSpec("repetitions", 1, "traversals of the task", low=1, high=1000),
+    ParameterSpec("task_start", 0.0, "sim time (s) the path starts at: its header stamp", low=0.0, high=1e7),
+    ParameterSpec(
+        "board_dictionary", "DICT_4X4_50", "ArUco dictionary of the board", check=_dictionary, read_only=True
+    ),
+    ParameterSpec(
+        "board_markers", [5, 7], "markers along board x (columns), y (rows)", low=1, high=50, length=2, read_only=True
+    ),
+    ParameterSpec("marker_length", 0.03, "marker side (m)", low=0.001, high=1.0, read_only=True),
+    ParameterSpec("marker_separation", 0.006, "gap between markers (m)", low=0.0, high=1.0, read_only=True),
+    ParameterSpec("max_reprojection_error", 1.0, "gate: RMS reprojection error (px)", low=0.01, high=100.0),
+    ParameterSpec("min_markers", 6, "gate: minimum markers detected", low=1, high=1000),
+    ParameterSpec(
+        "stable_count", 5, "consecutive consistent estimates before the board pose is used", low=1, high=1000
+    ),
+    ParameterSpec(
+        "consistency_distance", 0.001, "m between consecutive estimates of a stable board", low=1e-6, high=1.0
+    ),
+    ParameterSpec(
+        "consistency_angle", 0.0035, "rad between consecutive estimates of a stable board", low=1e-6, high=3.2
+    ),
+    ParameterSpec("move_distance", 0.002, "m the stable board must move to republish the path", low=1e-6, high=10.0),
+    ParameterSpec("move_angle", 0.0087, "rad the stable board must turn to republish the path", low=1e-6, high=3.2),
+    ParameterSpec("publish_feedback", True, "publish /vision/feedback (overlay image)"),
+    ParameterSpec("trail_period", 0.01, "sim s between stored tool-tip / desired positions", low=0.0, high=10.0),
+    ParameterSpec("trail_length", 3000, "positions kept in each trail", low=2, high=1_000_000),
+)
+
+
+def _position(msg: PoseStamped) -> np.ndarray:
+    p = msg.pose.position
+    return np.array([p.x, p.y, p.z])
+
+
+class VisionNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("vision", **kwargs)
+        self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+        p = self.params
+        self.board = BoardSpec(
+            p["board_dictionary"], tuple(p["board_markers"]), p["marker_length"], p["marker_separation"]
+        )
+        self.tasks = load_tasks(p["tasks_file"])
+        self.calibration: Calibration | None = None
+        self._load_calibration(p["calibration"])
+        self.detector: BoardDetector | None = None
+        self.camera: CameraModel | None = None
+        self.gate = Gate(p["min_markers"], p["max_reprojection_error"])
+        self.tracker = self._tracker()
+        self.board_visible = False  # the last image passed the gate
+        self.path_board: np.ndarray | None = None  # T_base_board of the last published path
+        self.path_points: np.ndarray | None = None
+        self.path_pending = False
+        self.paths_published = 0
+        self.last_reason = "no image yet"
+        self.trocar: np.ndarray | None = None
+        self.trails = {"actual": deque(maxlen=p["trail_length"]), "desired": deque(maxlen=p["trail_length"])}
+        self._trail_time = {"actual": -math.inf, "desired": -math.inf}
+        self.sim_time_ns = -1  # latest stamp seen (tool pose, images)
+        self.timing = {"frames": 0, "detect": 0.0, "pose": 0.0, "overlay": 0.0}
+
+        self.pub_path = self.create_publisher(Path, "/surgical_task/path", LATCHED_QOS)
+        self.pub_board = self.create_publisher(PoseStamped, "/vision/board_pose", 10)
+        self.pub_feedback = self.create_publisher(Image, "/vision/feedback", IMAGE_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(CameraInfo, "/camera/camera_info", self._on_info, IMAGE_QOS)
+        self.create_subscription(Image, "/camera/image_raw", self._on_image, IMAGE_QOS)
+        self.create_subscription(PoseStamped, "/lwr/tool_pose", lambda m: self._on_trail("actual", m), STREAM_QOS)
+        self.create_subscription(PoseStamped, "/lwr/desired_pose", lambda m: self._on_trail("desired", m), STREAM_QOS)
+        self.create_subscription(PointStamped, "/trocar", self._on_trocar, LATCHED_QOS)
+        calibration = p["calibration"] or "none (no path until one is set)"
+        self.get_logger().info(f"board {self.board.markers} {self.board.dictionary}, calibration {calibration}")
+
+    # -- parameters -------------------------------------------------------------------------
+    def _tracker(self) -> BoardTracker:
+        p = self.params
+        return BoardTracker(
+            p["stable_count"], p["consistency_distance"], p["consistency_angle"], p["move_distance"], p["move_angle"]
+        )
+
+    def _load_calibration(self, path: str) -> None:
+        if not path:
+            self.calibration = None
+            return
+        self.calibration = load_calibration(path)
+        c = self.calibration
+        self.get_logger().info(
+            f"calibration {FilePath(path).resolve()}: residual RMS {c.residual_rms * 1e3:.3f} mm, "
+            f"max {c.residual_max * 1e3:.3f} mm"
+        )
+
+    def _on_parameters(self, changed: dict[str, Any]) -> None:
+        if "calibration" in changed:
+            self._load_calibration(changed["calibration"])
+            self.tracker = self._tracker()
+            self.board_visible = False
+        if changed.keys() & {"min_markers", "max_reprojection_error"}:
+            self.gate = Gate(self.params["min_markers"], self.params["max_reprojection_error"])
+        if changed.keys() & TRACKER_PARAMETERS:
+            reported = self.tracker.reported
+            self.tracker = self._tracker()
+            self.tracker.reported = reported
+        if changed.keys() & {"task", "repetitions", "task_start"}:
+            self.path_pending = bool(self.params["task"])
+            # A future start: published now, before the parameter service answers (an operator
+            # holding the lockstep sees the path out before the simulation steps on). A start in
+            # the past ("now") waits for the next image, so that a client setting task,
+            # task_start and repetitions one by one does not start a half-set task.
+            if round(self.params["task_start"] * 1e9) > self.sim_time_ns:
+                self._publish_path_if_ready()
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _on_info(self, msg: CameraInfo) -> None:
+        matrix = np.array(msg.k, dtype=float).reshape(3, 3)
+        if not np.all(np.isfinite(matrix)) or matrix[0, 0] <= 0.0 or msg.width == 0:
+            return
+        if self.camera is not None and np.array_equal(self.camera.matrix, matrix):
+            return
+        distortion = np.array(msg.d, dtype=float) if len(msg.d) else None
+        self.camera = CameraModel(int(msg.width), int(msg.height), matrix)
+        if self.detector is None:
+            self.detector = BoardDetector(self.board, matrix, distortion)
+        else:
+            self.detector.set_camera(matrix, distortion)
+
+    def _on_trocar(self, msg: PointStamped) -> None:
+        point = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if msg.header.frame_id in ("", BASE_FRAME) and np.all(np.isfinite(point)):
+            self.trocar = point
+
+    def _on_trail(self, which: str, msg: PoseStamped) -> None:
+        ns = stamp_ns(msg.header.stamp)
+        self.sim_time_ns = max(self.sim_time_ns, ns) if ns >= self.sim_time_ns - 1_000_000_000 else ns  # new run
+        t = ns * 1e-9
+        if t < self._trail_time[which]:  # a new run
+            self.trails[which].clear()
+            self._trail_time[which] = -math.inf
+        if t - self._trail_time[which] >= self.params["trail_period"]:
+            self._trail_time[which] = t
+            self.trails[which].append(_position(msg))
+
+    def _on_image(self, msg: Image) -> None:
+        if self.detector is None or self.camera is None:
+            self._diagnose(msg, DiagnosticStatus.WARN, "no camera_info received yet", None)
+            return
+        if msg.encoding not in ("rgb8", "bgr8", "mono8") or msg.width != self.camera.width:
+            self._diagnose(
+                msg, DiagnosticStatus.ERROR, f"unsupported image {msg.encoding} {msg.width}x{msg.height}", None
+            )
+            return
+        channels = 1 if msg.encoding == "mono8" else 3
+        pixels = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)[:, : msg.width * channels]
+        pixels = pixels.reshape(msg.height, msg.width, channels) if channels == 3 else pixels
+        if msg.encoding == "bgr8":
+            pixels = pixels[:, :, ::-1]
+        self.sim_time_ns = max(self.sim_time_ns, stamp_ns(msg.header.stamp))
+        detection = self.detector.detect(pixels)
+        self.timing["frames"] += 1
+        self.timing["detect"] += detection.detect_time
+        self.timing["pose"] += detection.pose_time
+        reason = self.gate.reason(detection)
+        if reason is None and self.calibration is None:
+            reason = "no calibration (parameter 'calibration')"
+        base_board = None
+        if reason is None:
+            base_board = self.calibration.base_camera @ detection.camera_board
+            self.board_visible = True
+            self._publish_board(msg, base_board)
+            stable = self.tracker.update(base_board)
+            if stable is not None:
+                moved = self.path_board is not None
+                self.path_pending = self.path_pending or bool(self.params["task"])
+                if moved:
+                    self.get_logger().info("board moved: updating the task path")
+            self._publish_path_if_ready()
+            level = DiagnosticStatus.OK
+            message = (
+                "board tracked" if self.tracker.run_length >= self.tracker.stable_count else "board not yet stable"
+            )
+        else:
+            self.board_visible = False
+            self.tracker.reset()
+            level = DiagnosticStatus.WARN
+            message = reason
+            if reason != self.last_reason:
+                self.get_logger().warning(f"board estimate rejected: {reason}; keeping the last path")
+        self.last_reason = reason or ""
+        self._diagnose(msg, level, message, detection)
+        if self.params["publish_feedback"] and self.pub_feedback.get_subscription_count() > 0:
+            self._publish_feedback(msg, pixels if channels == 3 else np.repeat(pixels[:, :, None], 3, axis=2), message)
+
+    # -- outputs ------------------------------------------------------------------------------
+    @property
+    def _stable_now(self) -> np.ndarray | None:
+        """The board pose to build a path from: seen in the last image and stable, else None."""
+        if not self.board_visible or self.tracker.run_length < self.tracker.stable_count:
+            return None
+        return self.tracker.reported
+
+    def _publish_path_if_ready(self) -> None:
+        board = self._stable_now
+        task = self.params["task"]
+        if not (self.path_pending and task and board is not None):
+            return
+        self.path_pending = False
+        points = task_path(self.tasks[task], self.params["repetitions"], board)
+        path = Path()
+        path.header.frame_id = BASE_FRAME
+        path.header.stamp = ns_stamp(round(self.params["task_start"] * 1e9))
+        for point in points:
+            pose = PoseStamped()
+            pose.header = path.header
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = point.tolist()
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+        self.pub_path.publish(path)
+        self.path_board, self.path_points = board, points
+        self.paths_published += 1
+        self.get_logger().info(
+            f"task path {task!r} x{self.params['repetitions']}: {len(points)} waypoints, "
+            f"starts at {self.params['task_start']:.3f} s"
+        )
+
+    def _publish_board(self, image: Image, base_board: np.ndarray) -> None:
+        msg = PoseStamped()
+        msg.header.stamp, msg.header.frame_id = image.header.stamp, BASE_FRAME
+        fill_pose(msg, base_board[:3, 3], base_board[:3, :3])
+        self.pub_board.publish(msg)
+
+    def _diagnose(self, image: Image, level: int, message: str, detection) -> None:
+        array_msg = DiagnosticArray()
+        array_msg.header.stamp = image.header.stamp
+        status = DiagnosticStatus(name="vision: board", hardware_id="webcam_sim", level=level, message=message)
+        values = [
+            ("markers", str(detection.markers) if detection is not None else "0"),
+            ("min_markers", str(self.params["min_markers"])),
+            (
+                "reprojection_rms_px",
+                f"{detection.reprojection_rms:.4f}"
+                if detection is not None and math.isfinite(detection.reprojection_rms)
+                else "nan",
+            ),
+            ("max_reprojection_error_px", f"{self.params['max_reprojection_error']:.4f}"),
+            ("stable", str(self._stable_now is not None)),
+            ("task", self.params["task"]),
+            ("paths_published", str(self.paths_published)),
+            ("path_pending", str(self.path_pending)),
+            ("calibration", self.params["calibration"]),
+        ]
+        if detection is not None:
+            values += [
+                ("detect_ms", f"{detection.detect_time * 1e3:.2f}"),
+                ("pose_ms", f"{detection.pose_time * 1e3:.2f}"),
+            ]
+        status.values = [KeyValue(key=k, value=v) for k, v in values]
+        array_msg.status.append(status)
+        self.pub_diagnostics.publish(array_msg)
+
+    def _publish_feedback(self, image: Image, pixels: np.ndarray, status: str) -> None:
+        if self.calibration is None:
+            return
+        start = time.perf_counter()
+        desired = np.array(self.trails["desired"]) if self.trails["desired"] else None
+        actual = np.array(self.trails["actual"]) if self.trails["actual"] else None
+        overlay = draw_feedback(
+            pixels,
+            self.camera,
+            self.calibration.base_camera,
+            desired_path=self.path_points,
+            desired_trail=desired,
+            actual_trail=actual,
+            trocar=self.trocar,
+            status=f"t = {stamp_ns(image.header.stamp) * 1e-9:.2f} s  {self.params['task'] or 'no task'}  {status}",
+        )
+        out = Image(
+            height=overlay.shape[0], width=overlay.shape[1], encoding="rgb8", is_bigendian=0, step=overlay.shape[1] * 3
+        )
+        out.header = image.header
+        data = array.array("B")
+        data.frombytes(overlay.tobytes())
+        out.data = data
+        self.pub_feedback.publish(out)
+        self.timing["overlay"] += time.perf_counter() - start
+
+    def close(self) -> None:
+        frames = self.timing["frames"]
+        if frames:
+            self.get_logger().info(
+                f"{frames} images: detection {self.timing['detect'] / frames * 1e3:.2f} ms, pose "
+                f"{self.timing['pose'] / frames * 1e3:.2f} ms, "
+                f"feedback {self.timing['overlay'] / frames * 1e3:.2f} ms; "
+                f"{self.paths_published} paths published"
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_nodes([VisionNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,37 @@
+"""Experiment 2 fed by the vision node's path: the same accuracy bounds as the operator-fed path."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from graph_helpers import run_graph
+from rcm_surgery.core.task_paths import task_path
+from rcm_surgery.sim.experiment import load_experiment
+from rcm_surgery.sim.scene import load_scene
+from ros_helpers import new_domain
+from test_control_graph import PAPER_TABLE_II, _interval_metrics
+from vision_support import calibration_run
+
+
+def test_vision_fed_experiment2_meets_table_ii(tmp_path, tmp_path_factory):
+    calibration = calibration_run(tmp_path_factory)
+    assert calibration.returncode == 0, calibration.log[-3000:]
+    run = run_graph(tmp_path, new_domain(), "realistic", "experiment2_short", calibration=calibration.output)
+    metrics = _interval_metrics(run, "experiment2_short")
+    print(f"\nExperiment 2 (short), vision-fed path, realistic: {metrics}")
+    assert metrics["duration_s"] >= 10.0
+    assert metrics["tool_tip_rmse_mm"] < PAPER_TABLE_II["tool_tip_rmse_mm"]
+    assert metrics["rcm_rmse_mm"] < PAPER_TABLE_II["rcm_rmse_mm"]
+    # The tool tip followed the task where it lies on the real board (the vision path, not a guess):
+    # the desired positions of the task interval stay within 2 mm of the true task path.
+    experiment = load_experiment("experiment2_short")
+    truth = task_path(experiment.tasks["semicircle"], 1, load_scene().board_pose)
+    desired = np.array(
+        [
+            [m.pose.position.x, m.pose.position.y, m.pose.position.z]
+            for s, m in sorted(run.desired.items())
+            if s * 1e-9 > run.operative + 2.0
+        ]
+    )
+    distance = np.min(np.linalg.norm(desired[:, None, :] - truth[None, :, :], axis=2), axis=1)
+    assert distance.max() < 2e-3, f"desired path up to {distance.max() * 1e3:.2f} mm from the true task"
