@@ -123,13 +123,22 @@ class Probe:
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str = "condition") -> None:
         wait_for(condition, timeout, spin=lambda: self.executor.spin_once(timeout_sec=0.01), what=what)
 
-    def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
+    def call(self, srv_type, name: str, request=None, timeout: float = 10.0, attempts: int = 3):
+        """Call a service and return the response. A service can look ready before its reply
+        path is matched (the first request is then lost), so the request is repeated."""
         client = self.node.create_client(srv_type, name)
-        self.spin_until(lambda: client.service_is_ready(), timeout, f"service {name}")
-        future = client.call_async(request or srv_type.Request())
-        self.spin_until(future.done, timeout, f"response of {name}")
-        self.node.destroy_client(client)
-        return future.result()
+        try:
+            self.spin_until(lambda: client.service_is_ready(), timeout, f"service {name}")
+            for attempt in range(attempts):
+                future = client.call_async(request or srv_type.Request())
+                try:
+                    self.spin_until(future.done, timeout / attempts, f"response of {name}")
+                    return future.result()
+                except AssertionError:
+                    if attempt == attempts - 1:
+                        raise
+        finally:
+            self.node.destroy_client(client)
 
     def close(self) -> None:
         import rclpy

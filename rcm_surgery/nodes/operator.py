@@ -13,6 +13,7 @@ published, so the driver cannot step past it; changes thus apply from cycle k + 
 
 from __future__ import annotations
 
+import time
 from collections import deque
 from typing import Any
 
@@ -22,6 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.srv import SetParameters
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -93,6 +95,8 @@ class OperatorNode(Node):
             self.create_subscription(msg_type, topic, lambda m, t=topic: self._on_output(t, m), CYCLE_QOS)
         self.create_subscription(String, "/lwr/mode", self._on_mode, LATCHED_QOS)
         self.create_subscription(JointState, "/lwr/joint_states", self._on_state, CYCLE_QOS)
+        # A service response that never comes must end the run, not hang it (wall clock).
+        self.create_timer(1.0, self._check_pending, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"experiment {self.experiment.name}: {self.experiment.description}")
 
     # -- bookkeeping ----------------------------------------------------------------------
@@ -114,6 +118,16 @@ class OperatorNode(Node):
         array.status.append(status)
         self.pub_events.publish(array)
         self.get_logger().info(f"t = {stamp_ns_ * 1e-9:.3f} s: {message} {values or ''}")
+
+    def _check_pending(self) -> None:
+        blocked = self.blocked
+        future = blocked.get("future") if blocked is not None else None
+        if (
+            future is not None
+            and not future.done()
+            and time.monotonic() - blocked["since"] > self.params["service_timeout"]
+        ):
+            self._fail(f"no response to '{blocked['what']}' within {self.params['service_timeout']} s")
 
     def _fail(self, reason: str) -> None:
         if self.phase == "done":
@@ -229,6 +243,7 @@ class OperatorNode(Node):
             self._fail(f"service {client.srv_name} not available")
             return
         blocked["future"], blocked["what"] = client.call_async(request), what
+        blocked["since"] = time.monotonic()
 
     def _start(self, kind: str, action: Action | None, blocked: dict) -> None:
         stamp = blocked["stamp"]
