@@ -2,6 +2,7 @@
 nullspace_controller:
   ros__parameters:
     use_sim_time: true
+    input_synchronization: exact   # exact: lockstep (inputs stamped k) | latest: realtime (latest inputs)
     swivel_min: -0.6            # psi_min_f (rad)
     swivel_max: 0.6             # psi_max_f (rad)
     k_psi: 150.0                # N/rad

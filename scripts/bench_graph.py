@@ -51,7 +51,14 @@ def run(domain: int, synchronization: str, rate: float, composed: bool, experime
         "-p",
         "robot_driver:diagnostics_period:=0.5",
     ]
-    commands[0] = commands[0] + driver_args
+    if synchronization == "realtime":  # the controllers answer each state with their latest other inputs
+        driver_args += [
+            "-p",
+            "impedance_controller:input_synchronization:=latest",
+            "-p",
+            "nullspace_controller:input_synchronization:=latest",
+        ]
+    commands = [command + driver_args for command in commands]
     env = ros_env(domain)
     log_dir = Path(tempfile.mkdtemp(prefix="bench_graph_"))
     with processes(commands, env, log_dir) as procs:

@@ -36,9 +36,17 @@ from rcm_surgery.core.feasible_swivel import SwivelLimits, feasible_swivel_inter
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError, tip_parameterization
 from rcm_surgery.core.task_paths import to_frame
-from rcm_surgery.nodes.common import CYCLE_QOS, LATCHED_QOS, ParameterSpec, ValidatedParameters, spin_nodes, stamp_ns
+from rcm_surgery.nodes.common import (
+    CYCLE_QOS,
+    LATCHED_QOS,
+    ParameterSpec,
+    ValidatedParameters,
+    request_stop,
+    spin_nodes,
+    stamp_ns,
+)
 from rcm_surgery.nodes.messages import joint_arrays
-from rcm_surgery.nodes.vision import DICTIONARIES, IMAGE_QOS
+from rcm_surgery.nodes.vision import BOARD_PARAMETERS, IMAGE_QOS, board_from_parameters
 from rcm_surgery.sim.experiment import HandGuiding
 from rcm_surgery.sim.scene import load_scene
 from rcm_surgery.vision.calibration import (
@@ -50,7 +58,7 @@ from rcm_surgery.vision.calibration import (
     rigid_registration,
     transform_difference,
 )
-from rcm_surgery.vision.detection import BoardDetector, BoardSpec, Gate, average_transforms
+from rcm_surgery.vision.detection import BoardDetector, Gate, average_transforms
 
 VERTICAL_TOOL = np.diag([1.0, -1.0, -1.0])  # tool z (flange -> tip) pointing down
 ARM_CONFIGURATIONS = [ArmConfiguration(a, b, c) for a in (1, -1) for b in (1, -1) for c in (1, -1)]
@@ -62,10 +70,6 @@ def _points(value: list[float], _: dict) -> str | None:
     return None
 
 
-def _dictionary(value: str, _: dict) -> str | None:
-    return None if value in DICTIONARIES else f"board_dictionary must be one of {list(DICTIONARIES)}"
-
-
 PARAMETERS = (
     ParameterSpec("output", "calibration.yaml", "calibration file to write (YAML)", read_only=True),
     ParameterSpec(
@@ -74,14 +78,7 @@ PARAMETERS = (
         "board-frame points to touch, flat x y z list (m); [0.0] = the board's 4 outer corners",
         read_only=True,
     ),
-    ParameterSpec(
-        "board_dictionary", "DICT_4X4_50", "ArUco dictionary of the board", check=_dictionary, read_only=True
-    ),
-    ParameterSpec(
-        "board_markers", [5, 7], "markers along board x (columns), y (rows)", low=1, high=50, length=2, read_only=True
-    ),
-    ParameterSpec("marker_length", 0.03, "marker side (m)", low=0.001, high=1.0, read_only=True),
-    ParameterSpec("marker_separation", 0.006, "gap between markers (m)", low=0.0, high=1.0, read_only=True),
+    *BOARD_PARAMETERS,
     ParameterSpec("detection_frames", 5, "consistent board detections averaged for T_camera_board", low=1, high=1000),
     ParameterSpec("detection_consistency", 0.001, "m between the detections that are averaged", low=1e-6, high=1.0),
     ParameterSpec("detection_timeout", 5.0, "sim s to get the detections, else fail", low=0.1, high=600.0),
@@ -105,9 +102,7 @@ class CalibratorNode(Node):
         self.params = ValidatedParameters(self, PARAMETERS, lambda changed: None)
         p = self.params
         self.exit_code = 0
-        self.board = BoardSpec(
-            p["board_dictionary"], tuple(p["board_markers"]), p["marker_length"], p["marker_separation"]
-        )
+        self.board = board_from_parameters(p)
         flat = list(p["touch_points"])
         reason = _points(flat, {}) if flat != [0.0] else None
         if reason:
@@ -158,9 +153,7 @@ class CalibratorNode(Node):
 
     def _finish(self) -> None:
         self.phase = "done"
-        stop = getattr(self, "stop_event", None)  # set by spin_nodes
-        if stop is not None:
-            stop.set()
+        request_stop(self)
 
     def _check_timeout(self) -> None:
         if self.phase != "done" and time.monotonic() - self._wall_start > self.params["timeout"]:

@@ -153,6 +153,13 @@ class ValidatedParameters:
 
 
 # -- processes --------------------------------------------------------------------------------
+def request_stop(node: Node) -> None:
+    """Ask spin_nodes to end the process (it gives every node a ``stop_event``)."""
+    stop = getattr(node, "stop_event", None)
+    if stop is not None:
+        stop.set()
+
+
 def make_executor(kind: str = "events") -> rclpy.executors.Executor:
     """EventsExecutor (default: p99 round trip < 1 ms at 1 kHz, REFERENCE.md section 8) or single-threaded."""
     if kind == "events":

@@ -17,11 +17,12 @@ from rcm_surgery.core.impedance import CartesianImpedanceController
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.nodes.common import CYCLE_QOS, ParameterSpec, ValidatedParameters, spin_nodes
 from rcm_surgery.nodes.messages import joint_arrays, pose_arrays
-from rcm_surgery.nodes.pairing import StampPairing
+from rcm_surgery.nodes.pairing import INPUT_SYNCHRONIZATION, StampPairing
 
 PAPER_STIFFNESS = [3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0]
 PAPER_DAMPING = [30.0, 30.0, 30.0, 3.5, 3.5, 3.5]
 PARAMETERS = (
+    INPUT_SYNCHRONIZATION,
     ParameterSpec(
         "stiffness", PAPER_STIFFNESS, "K_x diagonal: x y z (N/m), rx ry rz (N m/rad)", low=0.0, high=20000.0, length=6
     ),
@@ -41,7 +42,7 @@ class ImpedanceControllerNode(Node):
         self.pending_gains: dict[str, Any] = {}
         self.command = JointState(name=self.joint_names)
         self.pub = self.create_publisher(JointState, "/lwr/command/task_torque", CYCLE_QOS)
-        self.pairing = StampPairing(("state", "desired"), self._cycle)
+        self.pairing = StampPairing(("state", "desired"), self._cycle, self.params["input_synchronization"])
         self.create_subscription(JointState, "/lwr/joint_states", lambda m: self.pairing.add("state", m), CYCLE_QOS)
         self.create_subscription(PoseStamped, "/lwr/desired_pose", lambda m: self.pairing.add("desired", m), CYCLE_QOS)
 

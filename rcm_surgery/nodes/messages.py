@@ -6,7 +6,9 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseStamped
+from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 
 
@@ -31,6 +33,19 @@ def fill_pose(msg: PoseStamped, position: np.ndarray, rotation: np.ndarray) -> N
     p, o = msg.pose.position, msg.pose.orientation
     p.x, p.y, p.z = position.tolist()
     o.x, o.y, o.z, o.w = pin.Quaternion(rotation).coeffs().tolist()
+
+
+def path_message(points: np.ndarray, stamp: Time, frame_id: str) -> Path:
+    """A nav_msgs/Path through ``points`` (n, 3), identity orientations."""
+    path = Path()
+    path.header.frame_id, path.header.stamp = frame_id, stamp
+    for point in points:
+        pose = PoseStamped()
+        pose.header = path.header
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in point)
+        pose.pose.orientation.w = 1.0
+        path.poses.append(pose)
+    return path
 
 
 def all_finite(values) -> bool:

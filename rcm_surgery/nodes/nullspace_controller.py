@@ -17,7 +17,7 @@ from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.swivel_compliance import SwivelComplianceController, SwivelComplianceParameters
 from rcm_surgery.nodes.common import CYCLE_QOS, ParameterSpec, ValidatedParameters, spin_nodes
 from rcm_surgery.nodes.messages import all_finite, joint_arrays
-from rcm_surgery.nodes.pairing import StampPairing
+from rcm_surgery.nodes.pairing import INPUT_SYNCHRONIZATION, StampPairing
 
 
 def _below_max(value: float, current: dict) -> str | None:
@@ -29,6 +29,7 @@ def _above_min(value: float, current: dict) -> str | None:
 
 
 PARAMETERS = (
+    INPUT_SYNCHRONIZATION,
     ParameterSpec(
         "swivel_min", -0.6, "psi_min_f, working lower limit (rad)", low=-math.pi, high=math.pi, check=_below_max
     ),
@@ -60,7 +61,7 @@ class NullspaceControllerNode(Node):
         self.pub_command = self.create_publisher(JointState, "/lwr/command/nullspace_torque", CYCLE_QOS)
         self.pub_swivel = self.create_publisher(JointState, "/swivel/state", CYCLE_QOS)
         self.pub_limits = self.create_publisher(JointState, "/swivel/limits", CYCLE_QOS)
-        self.pairing = StampPairing(("state", "external"), self._cycle)
+        self.pairing = StampPairing(("state", "external"), self._cycle, self.params["input_synchronization"])
         self.create_subscription(JointState, "/lwr/joint_states", lambda m: self.pairing.add("state", m), CYCLE_QOS)
         self.create_subscription(
             JointState, "/lwr/external_torque", lambda m: self.pairing.add("external", m), CYCLE_QOS

@@ -41,10 +41,11 @@ from rcm_surgery.nodes.common import (
     ParameterSpec,
     ValidatedParameters,
     ns_stamp,
+    request_stop,
     spin_nodes,
     stamp_ns,
 )
-from rcm_surgery.nodes.messages import joint_arrays
+from rcm_surgery.nodes.messages import joint_arrays, path_message
 from rcm_surgery.sim.experiment import Action, GuidingHand, load_experiment, push_profile
 from rcm_surgery.sim.scene import load_scene
 
@@ -138,9 +139,7 @@ class OperatorNode(Node):
 
     def _finish(self) -> None:
         self.phase = "done"
-        stop = getattr(self, "stop_event", None)  # set by spin_nodes
-        if stop is not None:
-            stop.set()
+        request_stop(self)
 
     # -- the cycle --------------------------------------------------------------------------
     def _on_state(self, msg: JointState) -> None:
@@ -298,15 +297,7 @@ class OperatorNode(Node):
             self._set_parameters(blocked, "vision", values)
             return
         points = task_path(self.experiment.tasks[name], repetitions, self.scene.board_pose)
-        path = Path()
-        path.header.frame_id, path.header.stamp = BASE_FRAME, ns_stamp(start)
-        for point in points:
-            pose = PoseStamped()
-            pose.header = path.header
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = point.tolist()
-            pose.pose.orientation.w = 1.0
-            path.poses.append(pose)
-        self.pub_path.publish(path)
+        self.pub_path.publish(path_message(points, ns_stamp(start), BASE_FRAME))
 
     def _set_parameters(self, blocked: dict, node: str, values: dict[str, Any]) -> None:
         """One atomic set-parameters request to ``node``; the run fails if it is refused."""

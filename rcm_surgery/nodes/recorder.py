@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rcm_surgery.nodes.common import ParameterSpec, ValidatedParameters, spin_nodes
+from rcm_surgery.nodes.common import ParameterSpec, ValidatedParameters, request_stop, spin_nodes
 from rcm_surgery.recording.errors import BagError
 from rcm_surgery.recording.msgdefs import message_class, message_definition, type_description_hash
 from rcm_surgery.recording.qos import QosChoice, qos_to_dict, request_for_offers
@@ -260,9 +260,7 @@ class RecorderNode(Node):
         self.get_logger().error(f"{reason}; stopping")
         self.exit_code = 1
         self._closed = True
-        stop = getattr(self, "stop_event", None)
-        if stop is not None:
-            stop.set()
+        request_stop(self)
 
     # -- results -----------------------------------------------------------------------------
     def message_counts(self) -> dict[str, int]:

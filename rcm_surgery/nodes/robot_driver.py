@@ -39,6 +39,7 @@ from rcm_surgery.nodes.common import (
     ParameterSpec,
     ValidatedParameters,
     ns_stamp,
+    request_stop,
     spin_nodes,
     stamp_ns,
 )
@@ -409,9 +410,7 @@ class RobotDriver(Node):
         if max_time > 0.0 and self._current_stamp >= max_time * 1e9:
             self.get_logger().info(f"max_sim_time {max_time} s reached")
             self._stopping = True
-            stop = getattr(self, "stop_event", None)  # set by spin_nodes
-            if stop is not None:
-                stop.set()
+            request_stop(self)
 
     def _watchdog(self) -> None:
         if self.robot.mode != "operative":

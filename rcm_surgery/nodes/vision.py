@@ -44,7 +44,7 @@ from rcm_surgery.nodes.common import (
     spin_nodes,
     stamp_ns,
 )
-from rcm_surgery.nodes.messages import fill_pose
+from rcm_surgery.nodes.messages import fill_pose, path_message
 from rcm_surgery.sim.experiment import task_specs as load_tasks
 from rcm_surgery.vision.calibration import Calibration, load_calibration
 from rcm_surgery.vision.camera_model import CameraModel
@@ -88,6 +88,25 @@ def _dictionary(value: str, _: dict) -> str | None:
     return None if value in DICTIONARIES else f"board_dictionary must be one of {list(DICTIONARIES)}"
 
 
+BOARD_PARAMETERS = (
+    ParameterSpec(
+        "board_dictionary", "DICT_4X4_50", "ArUco dictionary of the board", check=_dictionary, read_only=True
+    ),
+    ParameterSpec(
+        "board_markers", [5, 7], "markers along board x (columns), y (rows)", low=1, high=50, length=2, read_only=True
+    ),
+    ParameterSpec("marker_length", 0.03, "marker side (m)", low=0.001, high=1.0, read_only=True),
+    ParameterSpec("marker_separation", 0.006, "gap between markers (m)", low=0.0, high=1.0, read_only=True),
+)
+
+
+def board_from_parameters(params: ValidatedParameters) -> BoardSpec:
+    """The board described by BOARD_PARAMETERS."""
+    return BoardSpec(
+        params["board_dictionary"], tuple(params["board_markers"]), params["marker_length"], params["marker_separation"]
+    )
+
+
 PARAMETERS = (
     ParameterSpec(
         "calibration", "", "calibration YAML of the calibrator (T_base_camera); '' = none", check=_calibration_file
@@ -98,14 +117,7 @@ PARAMETERS = (
     ParameterSpec("task", "", "current task (a key of the tasks file's 'tasks'), '' = none", check=_task_name),
     ParameterSpec("repetitions", 1, "traversals of the task", low=1, high=1000),
     ParameterSpec("task_start", 0.0, "sim time (s) the path starts at: its header stamp", low=0.0, high=1e7),
-    ParameterSpec(
-        "board_dictionary", "DICT_4X4_50", "ArUco dictionary of the board", check=_dictionary, read_only=True
-    ),
-    ParameterSpec(
-        "board_markers", [5, 7], "markers along board x (columns), y (rows)", low=1, high=50, length=2, read_only=True
-    ),
-    ParameterSpec("marker_length", 0.03, "marker side (m)", low=0.001, high=1.0, read_only=True),
-    ParameterSpec("marker_separation", 0.006, "gap between markers (m)", low=0.0, high=1.0, read_only=True),
+    *BOARD_PARAMETERS,
     ParameterSpec("max_reprojection_error", 1.0, "gate: RMS reprojection error (px)", low=0.01, high=100.0),
     ParameterSpec("min_markers", 6, "gate: minimum markers detected", low=1, high=1000),
     ParameterSpec(
@@ -135,9 +147,7 @@ class VisionNode(Node):
         super().__init__("vision", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
         p = self.params
-        self.board = BoardSpec(
-            p["board_dictionary"], tuple(p["board_markers"]), p["marker_length"], p["marker_separation"]
-        )
+        self.board = board_from_parameters(p)
         self.tasks = load_tasks(p["tasks_file"])
         self.calibration: Calibration | None = None
         self._load_calibration(p["calibration"])
@@ -302,15 +312,7 @@ class VisionNode(Node):
             return
         self.path_pending = False
         points = task_path(self.tasks[task], self.params["repetitions"], board)
-        path = Path()
-        path.header.frame_id = BASE_FRAME
-        path.header.stamp = ns_stamp(round(self.params["task_start"] * 1e9))
-        for point in points:
-            pose = PoseStamped()
-            pose.header = path.header
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = point.tolist()
-            pose.pose.orientation.w = 1.0
-            path.poses.append(pose)
+        path = path_message(points, ns_stamp(round(self.params["task_start"] * 1e9)), BASE_FRAME)
         self.pub_path.publish(path)
         self.path_board, self.path_points = board, points
         self.paths_published += 1

@@ -8,28 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from rcm_surgery.config import load_yaml
+from rcm_surgery.vision.detection import BoardSpec
 
 
 @dataclass(frozen=True)
-class BoardGeometry:
-    """The ArUco grid board: cv2.aruco.GridBoard(markers, marker_length, marker_separation).
+class BoardGeometry(BoardSpec):
+    """The ArUco grid board as printed on the table: BoardSpec plus its texture resolution."""
 
-    Board frame (OpenCV's): origin at the outer corner of marker 0, x along the columns,
-    y along the rows, z into the board.
-    """
-
-    dictionary: str
-    markers: tuple[int, int]
-    marker_length: float
-    marker_separation: float
-    pixels_per_marker: int
-
-    @property
-    def size(self) -> tuple[float, float]:
-        """Board extent (m) along board x and y."""
-        cols, rows = self.markers
-        pitch = self.marker_length + self.marker_separation
-        return (cols * pitch - self.marker_separation, rows * pitch - self.marker_separation)
+    pixels_per_marker: int = 120
 
     @property
     def texture_size(self) -> tuple[int, int]:
