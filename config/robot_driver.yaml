@@ -5,7 +5,7 @@ robot_driver:
     synchronization: lockstep      # lockstep (reproducible) | realtime (wall clock, like FRI)
     control_rate: 500.0            # Hz; the paper's 500 Hz, 1000 Hz = FRI's maximum
     lockstep_inputs: [task_torque, nullspace_torque, operator_wrench]
-    lockstep_timeout: 0.5          # wall s per cycle before an input counts as missed
+    lockstep_timeout: 2.0          # wall s per cycle before an input counts as missed
     watchdog_cycles: 10            # missed cycles of a torque stream -> hold
     compensate_external_torque: true
     joint_limit_margin: 0.035      # rad

@@ -51,6 +51,7 @@ class GraphRun:
     limits: dict[int, JointState] = field(default_factory=dict)
     trocar: list[PointStamped] = field(default_factory=list)
     events: list[DiagnosticArray] = field(default_factory=list)
+    diagnostics: list[DiagnosticArray] = field(default_factory=list)
     exit_codes: list[int | None] = field(default_factory=list)
 
     def event_time(self, message: str) -> float:
@@ -58,6 +59,19 @@ class GraphRun:
             if array.status[0].message == message:
                 return stamp_ns(array.header.stamp) * 1e-9
         raise AssertionError(f"no {message!r} event; events: {[a.status[0].message for a in self.events]}")
+
+    def missed_cycles(self) -> dict[str, int]:
+        """Missed cycles per command stream until the operator's "end" (robot_driver's /diagnostics)."""
+        missed: dict[str, int] = {}
+        end = self.event_time("end")
+        for array in self.diagnostics:
+            if stamp_ns(array.header.stamp) * 1e-9 > end:
+                continue  # the driver goes on alone after the run ended
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if "missed_cycles" in values:
+                    missed[status.name] = int(values["missed_cycles"])
+        return missed
 
     @property
     def operative(self) -> float:
@@ -130,6 +144,7 @@ def run_graph(
     probe.record(JointState, "/swivel/limits", callback=keep(run.limits), keep=False)
     run.trocar = probe.record(PointStamped, "/trocar", LATCHED_QOS)
     run.events = probe.record(DiagnosticArray, "/experiment/events", EVENTS_QOS)
+    run.diagnostics = probe.record(DiagnosticArray, "/diagnostics")
     log_dir = tmp_path / f"logs_{'composed' if composed else 'separate'}_{profile}_{experiment}"
     log_dir.mkdir(exist_ok=True)
     operator_index = 0 if composed else GRAPH.index("operator")

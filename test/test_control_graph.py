@@ -158,6 +158,9 @@ def test_live_tuning_through_parameter_services(tmp_path):
 
 def test_composed_process_matches_separate_processes(tmp_path, ideal_run):
     composed = run_graph(tmp_path, new_domain(), "ideal", "experiment2_operator_short", composed=True)
+    # A lockstep input that timed out (lockstep_timeout) would make any comparison meaningless.
+    for run in (composed, ideal_run):
+        assert run.missed_cycles() and not any(run.missed_cycles().values()), run.missed_cycles()
     common = sorted(set(composed.tool) & set(ideal_run.tool))
     assert len(common) > 5000
     difference = max(

@@ -13,6 +13,7 @@ from typing import Any
 import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -153,6 +154,20 @@ class ValidatedParameters:
 
 
 # -- processes --------------------------------------------------------------------------------
+def publish_delivered(node: Node, publisher, msg, timeout_s: float = 1.0) -> bool:
+    """Publish ``msg`` and block until every matched (reliable) subscriber has acknowledged it.
+
+    A lockstep barrier for asynchronous inputs (mode changes, task paths): once acknowledged,
+    the message is queued at each subscriber before the next state is published, so it takes
+    effect at the same cycle in every run. False (and a warning) after ``timeout_s`` wall s.
+    """
+    publisher.publish(msg)
+    delivered = publisher.wait_for_all_acked(Duration(nanoseconds=round(timeout_s * 1e9)))
+    if not delivered:
+        node.get_logger().warning(f"{publisher.topic_name}: not acknowledged by every subscriber in {timeout_s} s")
+    return delivered
+
+
 def request_stop(node: Node) -> None:
     """Ask spin_nodes to end the process (it gives every node a ``stop_event``)."""
     stop = getattr(node, "stop_event", None)

@@ -41,6 +41,7 @@ from rcm_surgery.nodes.common import (
     ParameterSpec,
     ValidatedParameters,
     ns_stamp,
+    publish_delivered,
     request_stop,
     spin_nodes,
     stamp_ns,
@@ -91,7 +92,11 @@ class OperatorNode(Node):
             "register": self.create_client(Trigger, "/trajectory_generator/register_trocar"),
             "operative": self.create_client(Trigger, "/lwr/switch_to_operative"),
         }
-        self.parameter_clients: dict[str, Any] = {}
+        # Clients for every node the timeline configures, created now: discovering a service
+        # inside a gated action would stall the lockstep driver past lockstep_timeout.
+        self.parameter_clients = {
+            node: self.create_client(SetParameters, f"/{node}/set_parameters") for node in self._configured_nodes()
+        }
         for topic, msg_type in GATED_STREAMS.items():
             self.create_subscription(msg_type, topic, lambda m, t=topic: self._on_output(t, m), CYCLE_QOS)
         self.create_subscription(String, "/lwr/mode", self._on_mode, LATCHED_QOS)
@@ -99,6 +104,12 @@ class OperatorNode(Node):
         # A service response that never comes must end the run, not hang it (wall clock).
         self.create_timer(1.0, self._check_pending, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"experiment {self.experiment.name}: {self.experiment.description}")
+
+    def _configured_nodes(self) -> list[str]:
+        nodes = {a.args["node"] for a in self.experiment.actions if a.kind == "set_parameter"}
+        if self.experiment.task_source == "vision" and any(a.kind == "task" for a in self.experiment.actions):
+            nodes.add("vision")
+        return sorted(nodes)
 
     # -- bookkeeping ----------------------------------------------------------------------
     def _on_output(self, topic: str, msg) -> None:
@@ -241,8 +252,9 @@ class OperatorNode(Node):
         if not client.wait_for_service(timeout_sec=self.params["service_timeout"]):
             self._fail(f"service {client.srv_name} not available")
             return
-        blocked["future"], blocked["what"] = client.call_async(request), what
-        blocked["since"] = time.monotonic()
+        future = client.call_async(request)
+        blocked["future"], blocked["what"], blocked["since"] = future, what, time.monotonic()
+        future.add_done_callback(lambda _: self._progress())  # the response itself moves the gate on
 
     def _start(self, kind: str, action: Action | None, blocked: dict) -> None:
         stamp = blocked["stamp"]
@@ -261,7 +273,7 @@ class OperatorNode(Node):
             msg = PointStamped()
             msg.header.frame_id, msg.header.stamp = BASE_FRAME, ns_stamp(stamp + int(self.experiment.path_delay * 1e9))
             msg.point.x, msg.point.y, msg.point.z = (float(v) for v in action.args["position"])
-            self.pub_target.publish(msg)
+            publish_delivered(self, self.pub_target, msg)
             self._event(stamp, "target", position=list(action.args["position"]))
         elif action.kind == "push":
             self.push = (t - self.operative_start, action)
@@ -297,13 +309,11 @@ class OperatorNode(Node):
             self._set_parameters(blocked, "vision", values)
             return
         points = task_path(self.experiment.tasks[name], repetitions, self.scene.board_pose)
-        self.pub_path.publish(path_message(points, ns_stamp(start), BASE_FRAME))
+        publish_delivered(self, self.pub_path, path_message(points, ns_stamp(start), BASE_FRAME))
 
     def _set_parameters(self, blocked: dict, node: str, values: dict[str, Any]) -> None:
         """One atomic set-parameters request to ``node``; the run fails if it is refused."""
-        client = self.parameter_clients.get(node)
-        if client is None:
-            client = self.parameter_clients[node] = self.create_client(SetParameters, f"/{node}/set_parameters")
+        client = self.parameter_clients[node]
         request = SetParameters.Request(
             parameters=[Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
         )

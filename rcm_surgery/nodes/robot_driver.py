@@ -39,6 +39,7 @@ from rcm_surgery.nodes.common import (
     ParameterSpec,
     ValidatedParameters,
     ns_stamp,
+    publish_delivered,
     request_stop,
     spin_nodes,
     stamp_ns,
@@ -91,7 +92,7 @@ PARAMETERS = (
     ),
     ParameterSpec(
         "lockstep_timeout",
-        0.5,
+        2.0,
         "wall seconds lockstep waits for an input before counting it missed",
         low=0.001,
         high=60.0,
@@ -353,7 +354,11 @@ class RobotDriver(Node):
             self._set_mode("hold", reason)
 
     def _publish_mode(self) -> None:
-        self.pub_mode.publish(String(data=self.robot.mode))
+        msg = String(data=self.robot.mode)
+        if self.lockstep:  # the next state goes out only once every subscriber holds the new mode
+            publish_delivered(self, self.pub_mode, msg, self.params["lockstep_timeout"])
+        else:  # the realtime loop never blocks
+            self.pub_mode.publish(msg)
 
     # -- cycles ---------------------------------------------------------------------------
     @property

@@ -106,10 +106,12 @@ class TrajectoryGeneratorNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, "/lwr/desired_pose", CYCLE_QOS)
         self.pub_twist = self.create_publisher(TwistStamped, "/lwr/desired_twist", CYCLE_QOS)
         self.pub_trocar = self.create_publisher(PointStamped, "/trocar", LATCHED_QOS)
-        self.create_subscription(JointState, "/lwr/joint_states", self._on_state, CYCLE_QOS)
+        # Created before the state subscription: a single-threaded executor serves ready
+        # subscriptions in creation order, so a mode or path queued with state k+1 applies at k+1.
         self.create_subscription(String, "/lwr/mode", self._on_mode, LATCHED_QOS)
         self.create_subscription(Path, "/surgical_task/path", self._on_path, LATCHED_QOS)
         self.create_subscription(PointStamped, "/surgical_task/target", self._on_target, CYCLE_QOS)
+        self.create_subscription(JointState, "/lwr/joint_states", self._on_state, CYCLE_QOS)
         self.create_service(Trigger, "~/register_trocar", self._on_register)
 
     def _limits(self) -> TrajectoryLimits:

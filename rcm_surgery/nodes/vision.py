@@ -41,6 +41,7 @@ from rcm_surgery.nodes.common import (
     ParameterSpec,
     ValidatedParameters,
     ns_stamp,
+    publish_delivered,
     spin_nodes,
     stamp_ns,
 )
@@ -313,7 +314,7 @@ class VisionNode(Node):
         self.path_pending = False
         points = task_path(self.tasks[task], self.params["repetitions"], board)
         path = path_message(points, ns_stamp(round(self.params["task_start"] * 1e9)), BASE_FRAME)
-        self.pub_path.publish(path)
+        publish_delivered(self, self.pub_path, path)
         self.path_board, self.path_points = board, points
         self.paths_published += 1
         self.get_logger().info(
