@@ -9,6 +9,7 @@ recorder:
     include_hidden: false          # hidden topics (/_..., action and service-event topics)
     image_rate_hz: 5.0             # sensor_msgs/Image topics at most this often (Hz of the recording clock); 0 = all
     discovery_period: 0.1          # wall s between looks for new topics
+    take_period: 0.01              # wall s between takes of what the subscriptions queued (batch, no per-message dispatch)
     chunk_size: 1048576            # bytes per MCAP chunk
     flush_period: 1.0              # wall s between chunk flushes = what a hard kill may lose at most
     compression: none              # MCAP chunk compression: none | zstd | lz4

@@ -73,6 +73,19 @@ class GraphRun:
                     missed[status.name] = int(values["missed_cycles"])
         return missed
 
+    def tool_difference(self, other: GraphRun) -> tuple[int, float]:
+        """(stamps in both runs, largest tool-tip position difference (m) at a common stamp)."""
+        common = sorted(set(self.tool) & set(other.tool))
+        difference = max(
+            (
+                abs(getattr(self.tool[s].pose.position, axis) - getattr(other.tool[s].pose.position, axis))
+                for s in common
+                for axis in "xyz"
+            ),
+            default=0.0,
+        )
+        return len(common), difference
+
     @property
     def operative(self) -> float:
         return self.event_time("operative")
@@ -146,7 +159,7 @@ def run_graph(
     run.events = probe.record(DiagnosticArray, "/experiment/events", EVENTS_QOS)
     run.diagnostics = probe.record(DiagnosticArray, "/diagnostics")
     log_dir = tmp_path / f"logs_{'composed' if composed else 'separate'}_{profile}_{experiment}"
-    log_dir.mkdir(exist_ok=True)
+    log_dir.mkdir(parents=True, exist_ok=True)
     operator_index = 0 if composed else GRAPH.index("operator")
     try:
         with processes(graph_commands(profile, experiment, composed, calibration), ros_env(domain), log_dir) as procs:

@@ -161,11 +161,6 @@ def test_composed_process_matches_separate_processes(tmp_path, ideal_run):
     # A lockstep input that timed out (lockstep_timeout) would make any comparison meaningless.
     for run in (composed, ideal_run):
         assert run.missed_cycles() and not any(run.missed_cycles().values()), run.missed_cycles()
-    common = sorted(set(composed.tool) & set(ideal_run.tool))
-    assert len(common) > 5000
-    difference = max(
-        abs(getattr(composed.tool[s].pose.position, axis) - getattr(ideal_run.tool[s].pose.position, axis))
-        for s in common
-        for axis in "xyz"
-    )
+    common, difference = composed.tool_difference(ideal_run)
+    assert common > 5000
     assert difference == 0.0, f"composed and separate runs differ by up to {difference:.3e} m"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import signal
+import struct
 import subprocess
 import time
 
@@ -21,6 +22,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 
 from rcm_surgery.recording import BagError, BagWriter
+from rcm_surgery.recording.clock import ReceiveClock, clock_from_cdr
 from rcm_surgery.recording.msgdefs import DELIMITER, message_definition, msg_dependencies
 from rcm_surgery.recording.throttle import RateGate
 from rcm_surgery.recording.topics import select_topics
@@ -32,6 +34,27 @@ RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
 # -- ROS-free parts ---------------------------------------------------------------------------
+def test_receive_clock_gives_the_last_clock_received_before_a_message():
+    clock = ReceiveClock(keep=3)
+    assert clock.at(5) is None and not clock
+    for received, sim in ((100, 2_000_000), (300, 4_000_000), (200, 3_000_000)):  # taken out of order
+        clock.add(received, sim)
+    assert [clock.at(t) for t in (50, 100, 199, 250, 10**12)] == [2_000_000, 2_000_000, 2_000_000, 3_000_000, 4_000_000]
+    clock.add(400, 5_000_000)  # keep=3: the oldest entry goes
+    assert clock.at(150) == 3_000_000 and clock.latest == 5_000_000
+
+
+def test_clock_from_cdr_reads_what_rclpy_serializes():
+    from rclpy.serialization import serialize_message
+
+    message = Clock()
+    message.clock.sec, message.clock.nanosec = 12, 345
+    assert clock_from_cdr(serialize_message(message)) == 12_000_000_345
+    assert clock_from_cdr(b"\x00\x00\x00\x00" + struct.pack(">iI", 1, 2)) == 1_000_000_002  # big-endian CDR
+    with pytest.raises(ValueError, match="12 bytes"):
+        clock_from_cdr(b"\x00\x01\x00\x00")
+
+
 def test_message_definition_has_rosbag2_layout_and_parses_with_rosbags():
     text = message_definition("nav_msgs/msg/Path")
     sections = text.split("\n" + DELIMITER)
@@ -266,7 +289,7 @@ def _key(topic: str, msg) -> tuple:
 
 
 def test_recorder_composed_with_a_publisher_in_one_executor(tmp_path):
-    """Usable as a class next to other nodes; a Python executor also gives it the DDS source (publish) times."""
+    """Usable as a class next to other nodes in one executor; publish times are the DDS source times."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 

@@ -1,10 +1,11 @@
-"""Experiment 2 fed by the vision node's path: the same accuracy bounds as the operator-fed path."""
+"""Experiment 2 fed by the vision node's path: the operator-fed path's accuracy bounds, and reproducible."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from graph_helpers import run_graph
+from graph_helpers import GraphRun, run_graph
 from rcm_surgery.core.task_paths import task_path
 from rcm_surgery.sim.experiment import load_experiment
 from rcm_surgery.sim.scene import load_scene
@@ -13,10 +14,22 @@ from test_control_graph import PAPER_TABLE_II, _interval_metrics
 from vision_support import calibration_run
 
 
-def test_vision_fed_experiment2_meets_table_ii(tmp_path, tmp_path_factory):
+def _vision_fed_run(tmp_path_factory) -> GraphRun:
     calibration = calibration_run(tmp_path_factory)
     assert calibration.returncode == 0, calibration.log[-3000:]
-    run = run_graph(tmp_path, new_domain(), "realistic", "experiment2_short", calibration=calibration.output)
+    folder = tmp_path_factory.mktemp("vision_fed")
+    run = run_graph(folder, new_domain(), "realistic", "experiment2_short", calibration=calibration.output)
+    assert not any(run.missed_cycles().values()), run.missed_cycles()
+    return run
+
+
+@pytest.fixture(scope="module")
+def vision_run(tmp_path_factory) -> GraphRun:
+    return _vision_fed_run(tmp_path_factory)
+
+
+def test_vision_fed_experiment2_meets_table_ii(vision_run):
+    run = vision_run
     metrics = _interval_metrics(run, "experiment2_short")
     print(f"\nExperiment 2 (short), vision-fed path, realistic: {metrics}")
     assert metrics["duration_s"] >= 10.0
@@ -35,3 +48,11 @@ def test_vision_fed_experiment2_meets_table_ii(tmp_path, tmp_path_factory):
     )
     distance = np.min(np.linalg.norm(desired[:, None, :] - truth[None, :, :], axis=2), axis=1)
     assert distance.max() < 2e-3, f"desired path up to {distance.max() * 1e3:.2f} mm from the true task"
+
+
+def test_vision_fed_run_is_reproducible(vision_run, tmp_path_factory):
+    """Camera frames are rendered when the CPU allows, yet a second run gives the same motion, bit for bit."""
+    first, second = vision_run, _vision_fed_run(tmp_path_factory)
+    common, difference = first.tool_difference(second)
+    assert common > 5000
+    assert difference == 0.0, f"two vision-fed runs differ by up to {difference:.3e} m"

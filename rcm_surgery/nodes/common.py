@@ -160,6 +160,8 @@ def publish_delivered(node: Node, publisher, msg, timeout_s: float = 1.0) -> boo
     A lockstep barrier for asynchronous inputs (mode changes, task paths): once acknowledged,
     the message is queued at each subscriber before the next state is published, so it takes
     effect at the same cycle in every run. False (and a warning) after ``timeout_s`` wall s.
+    For history depth 1 (latched topics) only: Fast DDS acknowledges a deeper history on its
+    next periodic heartbeat (up to 3 s, measured).
     """
     publisher.publish(msg)
     delivered = publisher.wait_for_all_acked(Duration(nanoseconds=round(timeout_s * 1e9)))

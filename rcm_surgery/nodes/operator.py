@@ -24,6 +24,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.srv import SetParameters
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -150,6 +151,11 @@ class OperatorNode(Node):
 
     def _finish(self) -> None:
         self.phase = "done"
+        # The events (the last is "end") must reach every subscriber before this process and its
+        # shared-memory segments go; a reliable writer with history is acknowledged on its next
+        # heartbeat (Fast DDS: every 3 s).
+        if not self.pub_events.wait_for_all_acked(Duration(seconds=5.0)):
+            self.get_logger().warning("/experiment/events: not acknowledged by every subscriber in 5 s")
         request_stop(self)
 
     # -- the cycle --------------------------------------------------------------------------
@@ -273,7 +279,7 @@ class OperatorNode(Node):
             msg = PointStamped()
             msg.header.frame_id, msg.header.stamp = BASE_FRAME, ns_stamp(stamp + int(self.experiment.path_delay * 1e9))
             msg.point.x, msg.point.y, msg.point.z = (float(v) for v in action.args["position"])
-            publish_delivered(self, self.pub_target, msg)
+            self.pub_target.publish(msg)
             self._event(stamp, "target", position=list(action.args["position"]))
         elif action.kind == "push":
             self.push = (t - self.operative_start, action)

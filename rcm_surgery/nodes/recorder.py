@@ -3,12 +3,16 @@
 Like ``ros2 bag record -a`` by default: every topic that has publishers, discovered at run
 time, subscribed with the QoS its publishers offer (reliable / transient local when all of
 them are, so latched topics are received), messages stored as received on the wire (CDR,
-no re-serialization). Images are throttled to ``image_rate_hz``. The log time of a message
-is its receive time on the node's ROS clock (sim time with ``use_sim_time``); the publish time
-is the DDS source timestamp when the executor delivers message info (rclpy's
-SingleThreadedExecutor; this rclpy's EventsExecutor does not, then it equals the log time).
-Chunks are flushed every ``flush_period`` s (wall) so that a SIGKILLed recorder leaves a bag
-that ``rcm-bag-repair`` recovers up to the last flush; SIGINT/SIGTERM finish the bag cleanly.
+no re-serialization). Images are throttled to ``image_rate_hz``.
+
+The subscriptions belong to a hidden node (``_<name>_reader``) that no executor spins: every
+``take_period`` a timer takes all that they queued, in receive order. This spares the
+per-message executor dispatch, which was most of the recorder's CPU, and gives every message
+its DDS info: the publish time is the DDS source timestamp, the log time the receive time on
+the recording clock (sim time from /clock with ``use_sim_time``: that of the last /clock
+received before the message). Chunks are flushed every ``flush_period`` s (wall) so that a
+SIGKILLed recorder leaves a bag that ``rcm-bag-repair`` recovers up to the last flush;
+SIGINT/SIGTERM take what is queued and finish the bag cleanly.
 """
 
 from __future__ import annotations
@@ -19,15 +23,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import rclpy.executors
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMessage
 
 from rcm_surgery.nodes.common import ParameterSpec, ValidatedParameters, request_stop, spin_nodes
+from rcm_surgery.recording.clock import ReceiveClock, clock_from_cdr
 from rcm_surgery.recording.errors import BagError
 from rcm_surgery.recording.msgdefs import message_class, message_definition, type_description_hash
 from rcm_surgery.recording.qos import QosChoice, qos_to_dict, request_for_offers
@@ -43,6 +48,7 @@ PENDING_LIMIT = 10000  # messages held while a sim-time recording waits for its 
 class _Received:
     topic: str
     data: bytes
+    received: int  # DDS receive time (wall ns)
     publish_time: int  # DDS source time (ns), 0 if unknown
     sequence: int
 
@@ -69,6 +75,14 @@ PARAMETERS = [
         "include_hidden", False, "also record hidden topics (a name component starting with _)", read_only=True
     ),
     ParameterSpec("discovery_period", 0.1, "wall s between looks for new topics", low=0.01, high=10.0, read_only=True),
+    ParameterSpec(
+        "take_period",
+        0.01,
+        "wall s between takes of what the subscriptions queued (queue_depth must hold that long)",
+        low=0.001,
+        high=1.0,
+        read_only=True,
+    ),
     ParameterSpec(
         "chunk_size",
         1 << 20,
@@ -142,9 +156,25 @@ class RecorderNode(Node):
         self._skipped: set[str] = set()
         self._pending: list[_Received] = []
         self._warned_no_clock = False
-        self._clock = self.get_clock()
+        self._reader = Node(
+            f"_{self.get_name()}_reader",
+            namespace=self.get_namespace(),
+            context=self.context,
+            use_global_arguments=False,  # a __node remap of the recorder must not rename it too
+            start_parameter_services=False,
+            enable_rosout=False,
+        )
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._receive_clock = ReceiveClock()
+        self._clock_subscription = None
+        if self._sim_time:
+            clock_qos = QoSProfile(depth=self.params["queue_depth"], reliability=ReliabilityPolicy.BEST_EFFORT)
+            self._clock_subscription = self._reader.create_subscription(
+                ClockMessage, "/clock", lambda _: None, clock_qos, raw=True
+            )
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # flush and discover even when sim time stalls
         self.create_timer(self.params["discovery_period"], self._discover, clock=steady)
+        self.create_timer(self.params["take_period"], self._take, clock=steady)
         self.create_timer(self.params["flush_period"], self._flush, clock=steady)
         what = ", ".join(self.include) if self.include else "all topics"
         self.get_logger().info(f"recording {what} to {self.writer.bag_dir}")
@@ -191,29 +221,53 @@ class RecorderNode(Node):
         self.writer.add_topic(name, type_name, offers, type_hash, definition)
         if type_name in IMAGE_TYPES:
             self._gates[name] = RateGate(self.params["image_rate_hz"])
-        # Python executors hand out message info (DDS source time); the EventsExecutor cannot.
-        with_info = isinstance(self.executor, rclpy.executors.Executor)
-        callback = self._callback(name, with_info)
-        self._recording[name] = self.create_subscription(msg_type, name, callback, rclpy_qos(choice), raw=True)
+        qos = rclpy_qos(choice)
+        self._recording[name] = self._reader.create_subscription(msg_type, name, lambda _: None, qos, raw=True)
         self.get_logger().info(f"recording {name} [{type_name}] ({choice.reliability}, {choice.durability})")
 
-    def _callback(self, topic: str, with_info: bool) -> Callable:
-        def receive(data: bytes, info: dict | None) -> None:
-            if self._closed:
-                return
-            publish_time = (info.get("source_timestamp") or 0) if info else 0
-            sequence = (info.get("publication_sequence_number") or 0) if info else 0
-            now = self._clock.now().nanoseconds
-            if now == 0 and self._clock.ros_time_is_active:
-                self._hold(_Received(topic, data, publish_time, sequence))
-                return
-            if self._pending:
-                self._release(now)
-            self._store(_Received(topic, data, publish_time, sequence), now)
+    # -- reception ---------------------------------------------------------------------------
+    @staticmethod
+    def _taken(subscription) -> list[tuple[bytes, dict]]:
+        """Everything ``subscription`` has queued, as (serialized message, DDS message info)."""
+        taken = []
+        with subscription.handle:
+            while (message := subscription.handle.take_message(subscription.msg_type, True)) is not None:
+                taken.append(message)
+        return taken
 
-        if with_info:
-            return lambda data, info: receive(data, info)
-        return lambda data: receive(data, None)
+    def _take(self) -> None:
+        if self._closed:
+            return
+        if self._clock_subscription is not None:
+            for data, info in self._taken(self._clock_subscription):
+                try:
+                    self._receive_clock.add(info.get("received_timestamp") or time.time_ns(), clock_from_cdr(data))
+                except ValueError as exc:
+                    self.get_logger().error(f"/clock: {exc}", throttle_duration_sec=5.0)
+        batch = [
+            _Received(
+                topic,
+                data,
+                info.get("received_timestamp") or time.time_ns(),
+                info.get("source_timestamp") or 0,
+                info.get("publication_sequence_number") or 0,
+            )
+            for topic, subscription in self._recording.items()
+            for data, info in self._taken(subscription)
+        ]
+        batch.sort(key=lambda m: m.received)  # receive order across topics
+        for message in batch:
+            log_time = self._log_time(message.received)
+            if log_time is None:
+                self._hold(message)
+                continue
+            if self._pending:
+                self._release()
+            self._store(message, log_time)
+
+    def _log_time(self, received_ns: int) -> int | None:
+        """The recording clock at a receive time; None while a sim-time recording has no /clock yet."""
+        return self._receive_clock.at(received_ns) if self._sim_time else received_ns
 
     def _hold(self, message: _Received) -> None:
         """Keep a message that arrived before the first /clock: it gets the first sim time, not 0."""
@@ -225,27 +279,26 @@ class RecorderNode(Node):
             self.get_logger().warning(f"no /clock yet: writing {len(self._pending)} messages with log time 0")
             self._release(0)
 
-    def _release(self, now: int) -> None:
+    def _release(self, log_time: int | None = None) -> None:
         pending, self._pending = self._pending, []
         for message in pending:
-            self._store(message, now)
+            self._store(message, log_time if log_time is not None else self._log_time(message.received) or 0)
 
-    def _store(self, message: _Received, now: int) -> None:
+    def _store(self, message: _Received, log_time: int) -> None:
         gate = self._gates.get(message.topic)
-        if gate is not None and not gate.accept(now):
+        if gate is not None and not gate.accept(log_time):
             return
         try:
-            self.writer.write(message.topic, message.data, now, message.publish_time or now, message.sequence)
+            publish_time = message.publish_time or log_time
+            self.writer.write(message.topic, message.data, log_time, publish_time, message.sequence)
         except (OSError, ValueError) as exc:
             self._fail(f"cannot write to {self.writer.bag_dir}: {exc}")
 
     def _flush(self) -> None:
         if self._closed:
             return
-        now = self._clock.now().nanoseconds
-        if self._pending and now != 0:
-            self._release(now)
-        elif self._pending and not self._warned_no_clock:
+        self._take()
+        if self._pending and not self._warned_no_clock:
             self._warned_no_clock = True
             self.get_logger().warning(
                 f"holding {len(self._pending)} messages: use_sim_time is true but no /clock has arrived "
@@ -278,11 +331,13 @@ class RecorderNode(Node):
         """Finish the bag (summary, footer, metadata.yaml) and report the per-topic counts. Idempotent."""
         if getattr(self, "writer", None) is None or self.writer.closed:
             return
+        self._take()  # what is queued is recorded too
         self._closed = True
+        if self._pending:
+            self._release(self._receive_clock.latest or 0)
         for subscription in self._recording.values():
-            self.destroy_subscription(subscription)
+            self._reader.destroy_subscription(subscription)
         self._recording.clear()
-        self._release(self._clock.now().nanoseconds)
         try:
             self.writer.close()
         except (OSError, ValueError) as exc:
@@ -290,6 +345,13 @@ class RecorderNode(Node):
             self.exit_code = 1
             return
         self.get_logger().info(self.summary())
+
+    def destroy_node(self) -> None:
+        self.close()
+        reader = getattr(self, "_reader", None)
+        if reader is not None:
+            reader.destroy_node()
+        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:

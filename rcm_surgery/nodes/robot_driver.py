@@ -179,6 +179,7 @@ class RobotDriver(Node):
         self.required = tuple(p["lockstep_inputs"]) if self.lockstep else ()
 
         self.cycle = 0
+        self._measured_cycle = -1  # the cycle the state messages hold
         self.stats = {name: StreamStats(name) for name in INPUTS}
         self.commands = {name: np.zeros(7) for name in TORQUE_INPUTS}
         self.wrench: AppliedWrench | None = None
@@ -431,7 +432,23 @@ class RobotDriver(Node):
 
     def _publish_state(self) -> None:
         """Publish state k. Messages are reused (building rclpy messages costs ~15 us each);
-        joint states and the external torque go first: they start the controllers' cycle."""
+        joint states and the external torque go first: they start the controllers' cycle.
+        Republishing state k (start-up) sends the same messages: measuring again would draw
+        sensor noise a timing-dependent number of times and break lockstep reproducibility."""
+        if self._measured_cycle != self.cycle:
+            self._fill_state_messages()
+            self._measured_cycle = self.cycle
+        self._published_wall = time.perf_counter()
+        self.pub_joints.publish(self._msg_joints)
+        self.pub_external.publish(self._msg_external)
+        self.pub_pose.publish(self._msg_pose)
+        self.pub_clock.publish(self._msg_clock)
+        ns = self._current_stamp
+        if self._last_diagnostics_ns < 0 or ns - self._last_diagnostics_ns >= self.params["diagnostics_period"] * 1e9:
+            self._last_diagnostics_ns = ns
+            self._publish_diagnostics(ns_stamp(ns))
+
+    def _fill_state_messages(self) -> None:
         ns = self._current_stamp
         sec, nanosec = divmod(ns, 1_000_000_000)
         m = self.robot.measure(self.external_estimate)
@@ -444,14 +461,6 @@ class RobotDriver(Node):
         position, orientation = pose.pose.position, pose.pose.orientation
         position.x, position.y, position.z = m.tip_position.tolist()
         orientation.x, orientation.y, orientation.z, orientation.w = pin.Quaternion(m.tip_rotation).coeffs().tolist()
-        self._published_wall = time.perf_counter()
-        self.pub_joints.publish(joints)
-        self.pub_external.publish(external)
-        self.pub_pose.publish(pose)
-        self.pub_clock.publish(clock)
-        if self._last_diagnostics_ns < 0 or ns - self._last_diagnostics_ns >= self.params["diagnostics_period"] * 1e9:
-            self._last_diagnostics_ns = ns
-            self._publish_diagnostics(ns_stamp(ns))
 
     def _publish_diagnostics(self, stamp) -> None:
         array = DiagnosticArray()
