@@ -256,14 +256,14 @@ class RecorderNode(Node):
             for data, info in self._taken(subscription)
         ]
         batch.sort(key=lambda m: m.received)  # receive order across topics
+        if self._pending and self._receive_clock:
+            self._release()  # the first /clock came: held messages get its time
         for message in batch:
             log_time = self._log_time(message.received)
             if log_time is None:
                 self._hold(message)
-                continue
-            if self._pending:
-                self._release()
-            self._store(message, log_time)
+            else:
+                self._store(message, log_time)
 
     def _log_time(self, received_ns: int) -> int | None:
         """The recording clock at a receive time; None while a sim-time recording has no /clock yet."""
