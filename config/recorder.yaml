@@ -1,4 +1,4 @@
-# recorder: rosbag2 bag directory (metadata.yaml + MCAP) of the running graph (DESIGN.md section 10).
+# recorder: rosbag2 bag directory (metadata.yaml + MCAP) of the running graph (docs/architecture.md).
 # Start: scripts/recorder.sh [--ros-args -p output:=runs/exp1_{stamp}]; stop with Ctrl-C (SIGINT/SIGTERM
 # finish the bag). After a hard kill: rcm-bag-repair BAG_DIR.
 recorder:
@@ -14,4 +14,4 @@ recorder:
     flush_period: 1.0              # wall s between chunk flushes = what a hard kill may lose at most
     compression: none              # MCAP chunk compression: none | zstd | lz4
     queue_depth: 1000              # subscription depth per topic (2 s at 500 Hz)
-    use_sim_time: true             # log times on the driver's /clock (DESIGN.md section 6)
+    use_sim_time: true             # log times on the driver's /clock (docs/architecture.md, "Timing")

@@ -1,4 +1,4 @@
-# replay: republishes a bag with its original timing and publishes /clock (DESIGN.md section 10).
+# replay: republishes a bag with its original timing and publishes /clock (docs/architecture.md).
 # Start: scripts/replay.sh BAG_DIR [--ros-args -p rate:=2.0]; exits when the bag is done (unless loop).
 replay:
   ros__parameters:

@@ -1,4 +1,4 @@
-# robot_driver: the simulated LWR 4+ and its FRI-like controller box (DESIGN.md sections 5-7).
+# robot_driver: the simulated LWR 4+ and its FRI-like controller box (docs/architecture.md, "Modes" and "Timing").
 robot_driver:
   ros__parameters:
     profile: ideal                 # config/profiles/<name>.yaml: ideal | realistic

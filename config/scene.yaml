@@ -1,4 +1,4 @@
-# The simulated operating room (DESIGN.md section 7). Base frame = world frame = robot base.
+# The simulated operating room (docs/architecture.md). Base frame = world frame = robot base.
 # Positions in m, angles in rad. Read by the simulator (robot_driver, camera) and, as the
 # ground truth of the scene, by the simulated operator and the tests; never by the vision node.
 table:

@@ -49,10 +49,11 @@ def offline(frames: int) -> dict:
 
     from rcm_surgery.core.robot_model import RobotModel
     from rcm_surgery.core.swivel_ik import ArmConfiguration, inverse_kinematics
+    from rcm_surgery.scenario.board import BoardSpec
+    from rcm_surgery.sim.camera import SceneRenderer
     from rcm_surgery.sim.world import build_world
     from rcm_surgery.vision.calibration import invert, transform_difference
-    from rcm_surgery.vision.detection import BoardDetector, BoardSpec
-    from rcm_surgery.vision.render import SceneRenderer
+    from rcm_surgery.vision.detection import BoardDetector
 
     world, model = build_world("ideal"), RobotModel()
     renderer = SceneRenderer(world)

@@ -13,8 +13,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from sensor_msgs.msg import JointState
 
-from rcm_surgery.core.metrics import rcm_errors
-from rcm_surgery.nodes.common import EVENTS_QOS, LATCHED_QOS, stamp_ns
+from rcm_surgery.core.metrics import rcm_error
+from rcm_surgery.ros.interfaces import EVENTS_QOS, LATCHED_QOS
+from rcm_surgery.ros.messages import stamp_ns
 from ros_helpers import ROOT, Probe, node_command, processes, ros_env
 
 GRAPH = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller", "operator")
@@ -107,7 +108,7 @@ class GraphRun:
         trocar = self.trocar[-1].point
         poses = [self.tool[s] for s in stamps]
         axes = np.array([_rotation(p)[:, 2] for p in poses])
-        return rcm_errors([trocar.x, trocar.y, trocar.z], _positions(poses), axes)
+        return rcm_error([trocar.x, trocar.y, trocar.z], _positions(poses), axes)
 
     def swivel_series(self, start: float = 0.0, stop: float = float("inf")) -> tuple[np.ndarray, ...]:
         """(t after operative switch, psi, psi_dot, F_psi_z, working_min, working_max)."""

@@ -49,7 +49,7 @@ class Spinner:
 
 
 def cdr(msg: object, type_name: str) -> bytes:
-    """Exact CDR bytes (rclpy's serialize_message may add padding that rosbags rejects, REFERENCE.md section 8)."""
+    """Exact CDR bytes (rclpy's serialize_message may add padding that rosbags rejects, docs/reference.md section 8)."""
     return bytes(TYPESTORE.serialize_cdr(msg, type_name))
 
 

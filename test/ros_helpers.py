@@ -102,7 +102,7 @@ class Probe:
 
     def record(self, msg_type, topic: str, qos=None, callback=None, keep: bool = True) -> list:
         """Subscribe; messages go to the returned list (if ``keep``) and to ``callback``."""
-        from rcm_surgery.nodes.common import CYCLE_QOS
+        from rcm_surgery.ros.interfaces import CYCLE_QOS
 
         store = self.messages.setdefault(topic, [])
 

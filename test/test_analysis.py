@@ -1,7 +1,7 @@
 """rcm-analyze on synthetic bags with known errors: Eq. 15/17, registration error and overshoot come out exact.
 
 The bags are written by the project's BagWriter with rosbags' own CDR serializer (exact bytes,
-REFERENCE.md section 8). Desired poses are logged late and some are missing, so only pairing by
+docs/reference.md section 8). Desired poses are logged late and some are missing, so only pairing by
 header stamp gives the known errors.
 """
 

@@ -9,10 +9,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from rcm_surgery.sim.human import TouchSequence, TouchSettings
 from rcm_surgery.vision.calibration import (
     Calibration,
-    TouchSequence,
-    TouchSettings,
     board_corners,
     camera_in_base,
     invert,
@@ -105,7 +104,7 @@ def test_touch_sequence_on_the_simulated_robot():
     from rcm_surgery.core.robot_model import RobotModel
     from rcm_surgery.core.swivel_ik import ArmConfiguration, inverse_kinematics
     from rcm_surgery.core.task_paths import to_frame
-    from rcm_surgery.sim.experiment import HandGuiding
+    from rcm_surgery.scenario.experiment import HandGuiding
     from rcm_surgery.sim.lwr import AppliedWrench, SimulatedLWR
     from rcm_surgery.sim.world import build_world
 
@@ -132,7 +131,7 @@ def test_touch_sequence_on_the_simulated_robot():
         if sequence.phase == "record":  # the tool is vertical where the points are touched
             tilt = max(tilt, math.degrees(math.acos(min(1.0, -state.tool_axis[2]))))
         rotation = state.tip_rotation
-        tau, _ = robot.control(np.zeros(7), np.zeros(7), estimate)
+        tau, _ = robot.control("manual", np.zeros(7), np.zeros(7), estimate)
         robot.step(tau, [AppliedWrench("tool_tip", rotation.T @ step.force, rotation.T @ step.torque)], 0.002)
         estimate, t = robot.external_torque_estimate(), t + 0.002
     assert sequence.done, sequence.failure
@@ -155,8 +154,8 @@ def test_touch_sequence_times_out_on_an_unreachable_point():
 
 # -- the calibrator procedure, real processes -----------------------------------------------------------
 def test_calibrator_procedure(tmp_path_factory):
+    from rcm_surgery.sim.camera import optical_pose
     from rcm_surgery.sim.world import build_world
-    from rcm_surgery.vision.render import optical_pose
 
     run = calibration_run(tmp_path_factory)
     assert run.returncode == 0, f"calibrator failed:\n{run.log[-4000:]}"

@@ -12,8 +12,8 @@ from rclpy.parameter import Parameter
 
 from graph_helpers import GraphRun, run_graph
 from rcm_surgery.core.metrics import rcm_rmse, tool_tip_rmse
-from rcm_surgery.sim.experiment import load_experiment
-from rcm_surgery.sim.scene import load_scene
+from rcm_surgery.scenario.experiment import load_experiment
+from rcm_surgery.scenario.scene import load_scene
 from ros_helpers import new_domain
 
 PAPER_TABLE_II = {"tool_tip_rmse_mm": 1.6, "rcm_rmse_mm": 3.2}  # Table II, task 2 (the smallest)

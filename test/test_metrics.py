@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rcm_surgery.core.metrics import rcm_errors, rcm_rmse, tool_tip_rmse
+from rcm_surgery.core.metrics import rcm_error, rcm_rmse, tool_tip_rmse
 
 
 def test_known_rmse_values():
@@ -16,7 +16,7 @@ def test_known_rmse_values():
 def test_rcm_errors_vectorised():
     tips = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
     axes = np.array([[0.0, 0.0, 2.0], [1.0, 0.0, 0.0]])
-    np.testing.assert_allclose(rcm_errors([0.003, 0.004, 0.1], tips, axes), [0.005, np.hypot(0.004, 0.1)])
+    np.testing.assert_allclose(rcm_error([0.003, 0.004, 0.1], tips, axes), [0.005, np.hypot(0.004, 0.1)])
 
 
 def test_bad_input():

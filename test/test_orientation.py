@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from rcm_surgery.core.orientation import desired_tool_rotation, rcm_error, skew, tool_alignment_rotation
+from rcm_surgery.core.geometry import skew
+from rcm_surgery.core.metrics import rcm_error
+from rcm_surgery.core.orientation import desired_tool_rotation, tool_alignment_rotation
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:
@@ -39,7 +41,7 @@ def test_tool_axis_passes_through_trocar_with_minimal_rotation():
 
 
 def test_printed_eq5_rotates_the_wrong_way():
-    """REFERENCE.md section 7: Gamma from u_d x u (as printed) maps u_d onto u, not u onto u_d."""
+    """docs/reference.md section 7: Gamma from u_d x u (as printed) maps u_d onto u, not u onto u_d."""
     rng = np.random.default_rng(3)
     u = rng.normal(size=3)
     u /= np.linalg.norm(u)

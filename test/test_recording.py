@@ -22,10 +22,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 
 from rcm_surgery.recording import BagError, BagWriter
-from rcm_surgery.recording.clock import ReceiveClock, clock_from_cdr
+from rcm_surgery.recording.clock import ReceiveClock
 from rcm_surgery.recording.msgdefs import DELIMITER, message_definition, msg_dependencies
 from rcm_surgery.recording.throttle import RateGate
 from rcm_surgery.recording.topics import select_topics
+from rcm_surgery.ros.cdr import decode_clock
 from recording_support import Spinner, read_bag, ros_context
 from ros_helpers import ROOT, node_command, processes, ros_env, wait_for
 
@@ -44,15 +45,15 @@ def test_receive_clock_gives_the_last_clock_received_before_a_message():
     assert clock.at(150) == 3_000_000 and clock.latest == 5_000_000
 
 
-def test_clock_from_cdr_reads_what_rclpy_serializes():
+def test_decode_clock_reads_what_rclpy_serializes():
     from rclpy.serialization import serialize_message
 
     message = Clock()
     message.clock.sec, message.clock.nanosec = 12, 345
-    assert clock_from_cdr(serialize_message(message)) == 12_000_000_345
-    assert clock_from_cdr(b"\x00\x00\x00\x00" + struct.pack(">iI", 1, 2)) == 1_000_000_002  # big-endian CDR
+    assert decode_clock(serialize_message(message)) == 12_000_000_345
+    assert decode_clock(b"\x00\x00\x00\x00" + struct.pack(">iI", 1, 2)) == 1_000_000_002  # big-endian CDR
     with pytest.raises(ValueError, match="12 bytes"):
-        clock_from_cdr(b"\x00\x01\x00\x00")
+        decode_clock(b"\x00\x01\x00\x00")
 
 
 def test_message_definition_has_rosbag2_layout_and_parses_with_rosbags():

@@ -12,7 +12,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from rcm_surgery.nodes.common import LATCHED_QOS, stamp_ns
+from rcm_surgery.ros.interfaces import LATCHED_QOS
+from rcm_surgery.ros.messages import stamp_ns
 from ros_helpers import ROOT, Probe, new_domain, node_command, processes, ros_env
 
 PARAMS = str(ROOT / "config" / "robot_driver.yaml")

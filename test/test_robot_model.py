@@ -1,4 +1,4 @@
-"""The robot description matches REFERENCE.md section 1 and the DH model used by the IK."""
+"""The robot description matches docs/reference.md section 1 and the DH model used by the IK."""
 
 import math
 import xml.etree.ElementTree as ET
@@ -6,7 +6,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from rcm_surgery.core.robot_model import RobotModel, robot_description
+from rcm_surgery.core.robot_model import RobotModel
+from rcm_surgery.description import robot_description
 
 
 def test_description_matches_reference(robot):
@@ -32,7 +33,7 @@ def test_description_matches_reference(robot):
 
 
 def test_standard_dh_forward_kinematics_agrees(robot):
-    """REFERENCE.md: a = 0, d = [0.3105, 0, 0.4, 0, 0.39, 0, 0.078], alpha alternating."""
+    """docs/reference.md section 1: a = 0, d = [0.3105, 0, 0.4, 0, 0.39, 0, 0.078], alpha alternating."""
     d = [0.3105, 0, 0.4, 0, 0.39, 0, 0.078]
     alpha = [math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, 0]
     rng = np.random.default_rng(0)

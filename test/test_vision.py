@@ -21,12 +21,14 @@ from sensor_msgs.msg import Image
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.swivel_ik import ArmConfiguration, inverse_kinematics
 from rcm_surgery.core.task_paths import TaskSpec, to_frame, waypoints
-from rcm_surgery.nodes.common import LATCHED_QOS, stamp_ns
-from rcm_surgery.sim.experiment import load_experiment
-from rcm_surgery.sim.experiment import task_specs as load_tasks
-from rcm_surgery.sim.scene import load_scene
+from rcm_surgery.ros.interfaces import LATCHED_QOS
+from rcm_surgery.ros.messages import stamp_ns
+from rcm_surgery.scenario.board import BoardSpec
+from rcm_surgery.scenario.experiment import load_experiment
+from rcm_surgery.scenario.experiment import task_specs as load_tasks
+from rcm_surgery.scenario.scene import load_scene
 from rcm_surgery.vision.calibration import invert, transform_difference
-from rcm_surgery.vision.detection import BoardDetector, BoardSpec, BoardTracker, Gate
+from rcm_surgery.vision.detection import BoardDetector, BoardTracker, Gate
 from rcm_surgery.vision.overlay import BLUE, GREEN, TROCAR, draw_feedback
 from ros_helpers import Probe, new_domain, node_command, processes, ros_env
 from vision_support import calibration_run, config
@@ -43,7 +45,7 @@ def world():
 
 @pytest.fixture(scope="module")
 def renderer(world):
-    from rcm_surgery.vision.render import SceneRenderer
+    from rcm_surgery.sim.camera import SceneRenderer
 
     renderer = SceneRenderer(world)
     yield renderer
@@ -112,7 +114,7 @@ def test_tracker_needs_consistent_estimates_and_reports_moves():
 
 
 def test_feedback_overlay_colours_at_projected_points(renderer):
-    from rcm_surgery.vision.render import optical_pose
+    from rcm_surgery.sim.camera import optical_pose
 
     base_camera = optical_pose(renderer.world)
     image = np.full((720, 1280, 3), 128, np.uint8)
@@ -312,7 +314,7 @@ def test_feedback_image_shows_trocar_desired_path_and_tool_trail(graph, world, r
     )
     assert np.linalg.norm(trail[-1] - trail[0]) > 0.01, "the tool tip must have moved"
     # Reproject with the TRUE camera model and pose.
-    from rcm_surgery.vision.render import optical_pose
+    from rcm_surgery.sim.camera import optical_pose
 
     camera, base_camera = renderer.camera, optical_pose(world)
     path = _truth_path("semicircle", 1)

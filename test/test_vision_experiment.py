@@ -7,8 +7,8 @@ import pytest
 
 from graph_helpers import GraphRun, run_graph
 from rcm_surgery.core.task_paths import task_path
-from rcm_surgery.sim.experiment import load_experiment
-from rcm_surgery.sim.scene import load_scene
+from rcm_surgery.scenario.experiment import load_experiment
+from rcm_surgery.scenario.scene import load_scene
 from ros_helpers import new_domain
 from test_control_graph import PAPER_TABLE_II, _interval_metrics
 from vision_support import calibration_run

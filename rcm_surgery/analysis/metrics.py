@@ -15,7 +15,7 @@ import numpy as np
 
 from rcm_surgery.analysis.errors import AnalysisError
 from rcm_surgery.analysis.load import Recording, Swivel
-from rcm_surgery.core.metrics import rcm_errors, rcm_rmse, tool_tip_rmse
+from rcm_surgery.core.metrics import rcm_error, rcm_rmse, tool_tip_rmse
 
 NS = 1_000_000_000
 MM = 1000.0
@@ -104,7 +104,7 @@ def build_series(recording: Recording) -> Series:
         desired=desired.positions[ib],
         tool_t=tool.stamps - start,
         tool_positions=tool.positions,
-        rcm=rcm_errors(recording.trocar, tool.positions, tool.axes),
+        rcm=rcm_error(recording.trocar, tool.positions, tool.axes),
         swivel_t=swivel.stamps - start,
         psi=swivel.psi,
         force=swivel.force,

@@ -12,7 +12,8 @@ import yaml
 from rcm_surgery.analysis.errors import AnalysisError
 from rcm_surgery.analysis.load import Event
 from rcm_surgery.config import config_path, load_yaml
-from rcm_surgery.sim.experiment import load_experiment
+from rcm_surgery.scenario.experiment import load_experiment
+from rcm_surgery.scenario.scene import incision_point
 
 EXPERIMENT_FILE = "experiment.yaml"
 SCENE_FILE = "scene.yaml"
@@ -69,12 +70,6 @@ def resolve_scene(bag_dir: str | os.PathLike, explicit: str | None) -> SceneInfo
         copy = Path(bag_dir).resolve().parent / SCENE_FILE
         path = copy if copy.is_file() else config_path(SCENE_FILE)
     try:
-        incision = load_yaml(path).get("patient", {}).get("incision")
-    except (OSError, ValueError, AttributeError, yaml.YAMLError) as exc:
+        return SceneInfo(str(path), incision_point(load_yaml(path)))
+    except (OSError, ValueError, yaml.YAMLError) as exc:
         raise AnalysisError(f"cannot load scene {path}: {exc}") from exc
-    if incision is None:
-        return SceneInfo(str(path), None)
-    point = np.asarray(incision, dtype=float)
-    if point.shape != (3,) or not np.all(np.isfinite(point)):
-        raise AnalysisError(f"scene {path}: patient.incision must be 3 finite numbers, got {incision!r}")
-    return SceneInfo(str(path), point)

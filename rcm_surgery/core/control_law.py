@@ -18,9 +18,13 @@ def control_torque(
     contact takes away), adding it cancels the contact for the task; tau_N (Eq. 11, 13)
     re-injects its null-space part.
     """
-    tau = task_torque + nullspace_torque + coriolis_gravity + external_torque
-    clipped = np.clip(tau, -torque_limit, torque_limit)
-    return clipped, bool(np.any(clipped != tau))
+    return saturate(task_torque + nullspace_torque + coriolis_gravity + external_torque, torque_limit)
+
+
+def saturate(torque: np.ndarray, torque_limit: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(torque clipped to +-torque_limit per joint, whether any joint was clipped)."""
+    clipped = np.clip(torque, -torque_limit, torque_limit)
+    return clipped, bool(np.any(clipped != torque))
 
 
 def manual_torque(coriolis_gravity: np.ndarray, dq: np.ndarray, damping: np.ndarray) -> np.ndarray:

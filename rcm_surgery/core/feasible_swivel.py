@@ -1,4 +1,4 @@
-"""Feasible swivel range from the joint limits (Shimizu et al. 2008; REFERENCE.md section 3).
+"""Feasible swivel range from the joint limits (Shimizu et al. 2008; docs/reference.md section 3).
 
 Every joint angle is a closed-form function of the swivel angle, so the limits are
 crossed only at roots of equations a sin psi + b cos psi + c = 0. Those roots, the
@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from rcm_surgery.core.swivel_ik import SwivelParameterization
+from rcm_surgery.core.robot_model import RobotModel
+from rcm_surgery.core.swivel_ik import ArmConfiguration, SwivelParameterization, tip_parameterization
 from rcm_surgery.core.validation import finite_array
 
 TWO_PI = 2.0 * math.pi
@@ -127,6 +128,17 @@ def feasible_swivel_intervals(param: SwivelParameterization, limits: SwivelLimit
         else:
             runs.append([lo, hi])
     return shift_intervals([(lo, hi) for lo, hi in runs], param.offset)
+
+
+def pose_swivel_intervals(
+    model: RobotModel, tip_position: object, tip_rotation: object, config: ArmConfiguration, limits: SwivelLimits
+) -> list[tuple[float, float]]:
+    """Feasible swivel intervals of a tool-tip pose in arm configuration ``config`` ([] if none).
+
+    Raises UnreachableError when no swivel angle reaches the pose at all (the wrist is outside
+    the elbow's range), which callers report differently from a pose blocked by the joint limits.
+    """
+    return feasible_swivel_intervals(tip_parameterization(model, tip_position, tip_rotation, config), limits)
 
 
 def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:

@@ -8,6 +8,10 @@ import pinocchio as pin
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.validation import finite_array, non_negative_array, rotation_matrix
 
+# The paper's gains (Sec. 5): K_x in N/m and N m/rad, D_x in N s/m and N m s/rad.
+PAPER_STIFFNESS = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0)
+PAPER_DAMPING = (30.0, 30.0, 30.0, 3.5, 3.5, 3.5)
+
 
 def pose_error(
     desired_position: np.ndarray, desired_rotation: np.ndarray, position: np.ndarray, rotation: np.ndarray

@@ -9,7 +9,7 @@ import numpy as np
 
 from rcm_surgery.core.validation import finite_array, finite_scalar, positive_array
 
-# Peak |sigma'| and |sigma''| of the quintic over rho in [0, 1] (REFERENCE.md section 6).
+# Peak |sigma'| and |sigma''| of the quintic over rho in [0, 1] (docs/reference.md section 6).
 PEAK_VELOCITY_FACTOR = 15.0 / 8.0
 PEAK_ACCELERATION_FACTOR = 10.0 * math.sqrt(3.0) / 3.0
 

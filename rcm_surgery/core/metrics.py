@@ -1,4 +1,4 @@
-"""Accuracy metrics of the experiments (Eq. 15, 17)."""
+"""Accuracy metrics of the experiments (Eq. 15, 16, 17)."""
 
 from __future__ import annotations
 
@@ -29,12 +29,21 @@ def rcm_rmse(errors: object) -> float:
     return float(np.sqrt(np.mean(errors**2)))
 
 
-def rcm_errors(trocar: object, tips: object, tool_axes: object) -> np.ndarray:
-    """Eq. 16 for k samples at once: |(P_t - X_P,i) x u_c,i| (m), ``tool_axes`` unit vectors."""
+def rcm_error(trocar: object, tips: object, tool_axes: object) -> float | np.ndarray:
+    """Eq. 16: E_Pt = |(P_t - X_P) x u_c|, the distance (m) from the trocar to the tool axis.
+
+    One sample (``tips`` and ``tool_axes`` 3-vectors) gives a float, k samples ((k, 3) arrays)
+    an array of k errors. The axes are normalised here; a zero axis is refused.
+    """
     trocar = finite_array(trocar, "trocar", (3,))
     tips = finite_array(tips, "tips")
     axes = finite_array(tool_axes, "tool_axes")
+    single = tips.ndim == 1
+    tips, axes = np.atleast_2d(tips), np.atleast_2d(axes)
     if tips.ndim != 2 or tips.shape[1] != 3 or axes.shape != tips.shape:
-        raise ValueError(f"tips and tool_axes must be equal (k, 3) arrays, got {tips.shape}, {axes.shape}")
-    axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
-    return np.linalg.norm(np.cross(trocar - tips, axes), axis=1)
+        raise ValueError(f"tips and tool_axes must be equal 3-vectors or (k, 3) arrays, got {tips.shape}, {axes.shape}")
+    lengths = np.linalg.norm(axes, axis=1, keepdims=True)
+    if np.any(lengths == 0.0):
+        raise ValueError("tool_axis must not be zero")
+    errors = np.linalg.norm(np.cross(trocar - tips, axes / lengths), axis=1)
+    return float(errors[0]) if single else errors

@@ -9,7 +9,7 @@ import numpy as np
 from rcm_surgery.core.validation import finite_array, finite_scalar
 
 # Smallest eigenvalue of J M^-1 J^T below which the damped inverse is used (Khatib 1987;
-# REFERENCE.md section 4). Units of 1/kg; the LWR's operational inverse inertia is ~1e-1..1e1.
+# docs/reference.md section 4). Units of 1/kg; the LWR's operational inverse inertia is ~1e-1..1e1.
 SINGULAR_EIGENVALUE = 1e-4
 DAMPING_EIGENVALUE = 1e-2
 

@@ -1,4 +1,4 @@
-"""Tool orientation through the trocar (Eq. 5-6) and the RCM error (Eq. 16)."""
+"""Tool orientation through the trocar (Eq. 5-6); the RCM error it keeps small is Eq. 16 (core.metrics)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def tool_alignment_rotation(u: np.ndarray, u_d: np.ndarray) -> np.ndarray:
     """Eq. 5-6 (corrected): the minimal rotation taking the tool direction u onto u_d.
 
     Gamma = [(u x u_d)/|u x u_d|]x (Eq. 5; the printed paper has u_d x u, which rotates
-    u_d onto u, REFERENCE.md section 7), theta = atan2(|u x u_d|, u . u_d), and
+    u_d onto u, docs/reference.md section 7), theta = atan2(|u x u_d|, u . u_d), and
     I + Gamma sin(theta) + 2 Gamma^2 sin^2(theta/2) (the bracket of Eq. 6). For
     theta = pi any axis perpendicular to u is minimal; one is chosen deterministically.
     """
@@ -55,14 +55,3 @@ def desired_tool_rotation(rotation: object, desired_tip: object, trocar: object)
     if norm(u_d) < MIN_TROCAR_DISTANCE_M:
         raise ValueError("desired_tip coincides with the trocar: the tool direction is undefined")
     return tool_alignment_rotation(rotation[:, 2], u_d) @ rotation
-
-
-def rcm_error(trocar: object, tip: object, tool_axis: object) -> float:
-    """Eq. 16: E_Pt = |(P_t - X_P) x u_c|, the distance (m) from the trocar to the tool axis."""
-    trocar = finite_array(trocar, "trocar", (3,))
-    tip = finite_array(tip, "tip", (3,))
-    axis = finite_array(tool_axis, "tool_axis", (3,))
-    length = norm(axis)
-    if length == 0.0:
-        raise ValueError("tool_axis must not be zero")
-    return norm(cross(trocar - tip, axis / length))

@@ -1,90 +1,24 @@
-"""The robot description (URDF) and the controllers' rigid-body model (pinocchio).
+"""The controllers' rigid-body model (pinocchio) of the one robot description.
 
-The URDF in ``rcm_surgery/description`` is the single source of kinematics, limits and
+The URDF of ``rcm_surgery.description`` is the single source of kinematics, limits and
 inertias; the MuJoCo plant is built from the same text (``rcm_surgery.sim.world``).
 """
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cached_property
-from importlib.resources import files
 
 import numpy as np
 import pinocchio as pin
 
 from rcm_surgery.core.geometry import symmetric_from_upper
 from rcm_surgery.core.validation import finite_array
+from rcm_surgery.description import TOOL_TIP_FRAME, joint_limits, robot_description
 
-DESCRIPTION_PATH = files("rcm_surgery.description") / "lwr4plus_tool.urdf"
-TOOL_TIP_FRAME = "tool_tip"
-TOOL_TIP_JOINT = "tool_tip_joint"
-TOOL_LINK = "tool_link"
-ARMATURE_TAG = "rcm_surgery_armature"
-# Swivel points (REFERENCE.md section 2): shoulder S, elbow E and wrist W are the origins of
+# Swivel points (docs/reference.md section 2): shoulder S, elbow E and wrist W are the origins of
 # joints 2, 4 and 6 (1-based, pinocchio joint indices; index 0 is the universe).
 SHOULDER_JOINT, ELBOW_JOINT, WRIST_JOINT, FLANGE_JOINT = 2, 4, 6, 7
-
-
-def robot_description(tool_length_m: float | None = None) -> str:
-    """URDF text of the LWR 4+ with its tool, optionally with another tool length (m).
-
-    The tool is a uniform shaft: changing its length moves the ``tool_tip`` frame and
-    rescales the shaft's geometry and inertia consistently.
-    """
-    text = DESCRIPTION_PATH.read_text()
-    if tool_length_m is None:
-        return text
-    length = float(tool_length_m)
-    if not np.isfinite(length) or not 0.05 <= length <= 1.0:
-        raise ValueError(f"tool_length_m must be within [0.05, 1.0] m, got {tool_length_m!r}")
-    root = ET.fromstring(text)
-    joint = root.find(f"joint[@name='{TOOL_TIP_JOINT}']")
-    link = root.find(f"link[@name='{TOOL_LINK}']")
-    if joint is None or link is None:
-        raise ValueError("robot description lacks the tool joint or link")
-    joint.find("origin").set("xyz", f"0 0 {length!r}")
-    mass = float(link.find("inertial/mass").get("value"))
-    cylinder = link.find("collision/geometry/cylinder")
-    radius = float(cylinder.get("radius"))
-    cylinder.set("length", repr(length))
-    link.find("collision/origin").set("xyz", f"0 0 {length / 2!r}")
-    link.find("inertial/origin").set("xyz", f"0 0 {length / 2!r}")
-    inertia = link.find("inertial/inertia")
-    transverse = mass * (3.0 * radius**2 + length**2) / 12.0
-    inertia.set("ixx", repr(transverse))
-    inertia.set("iyy", repr(transverse))
-    return ET.tostring(root, encoding="unicode")
-
-
-@dataclass(frozen=True)
-class JointLimits:
-    """Per-joint limits from the description: position (rad), velocity (rad/s), effort (N m)."""
-
-    names: tuple[str, ...]
-    lower: np.ndarray
-    upper: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-    armature: np.ndarray
-
-
-def joint_limits(urdf_text: str) -> JointLimits:
-    """Read the revolute joints, in chain order, with their limits and armature."""
-    root = ET.fromstring(urdf_text)
-    armature = {e.get("joint"): float(e.get("value")) for e in root.findall(ARMATURE_TAG)}
-    joints = [j for j in root.findall("joint") if j.get("type") == "revolute"]
-    limits = [j.find("limit") for j in joints]
-    names = tuple(j.get("name") for j in joints)
-    return JointLimits(
-        names=names,
-        lower=np.array([float(x.get("lower")) for x in limits]),
-        upper=np.array([float(x.get("upper")) for x in limits]),
-        velocity=np.array([float(x.get("velocity")) for x in limits]),
-        effort=np.array([float(x.get("effort")) for x in limits]),
-        armature=np.array([armature.get(n, 0.0) for n in names]),
-    )
 
 
 @dataclass
@@ -190,6 +124,13 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         tip = self.data.oMf[self.tip_frame]
         return tip.translation.copy(), tip.rotation.copy()
+
+    def frame_rotation(self, frame: str, q: object) -> np.ndarray:
+        """Rotation (base frame) of the model frame named ``frame`` (a link or ``tool_tip``) at ``q``."""
+        q, _ = self._check(q, None)
+        index = self.model.getFrameId(frame)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[index].rotation.copy(order="K")  # keep pinocchio's (Fortran) layout: same rounding
 
     def coriolis_gravity(self, q: object, dq: object) -> np.ndarray:
         """C_hat(q, q_dot) q_dot + g_hat(q), the driver's compensation term of Eq. 8."""

@@ -35,7 +35,7 @@ def swivel_angle(shoulder: np.ndarray, elbow: np.ndarray, wrist: np.ndarray, bas
     """Eq. 12 in its atan2 form: psi = atan2(u_SW . (n_ref x n_arm), n_ref . n_arm).
 
     n_ref = BS x SW, n_arm = SE x EW. Equal to the paper's sgn(...) acos(...) expression
-    (REFERENCE.md section 2) but without acos's infinite slope at 0 and pi.
+    (docs/reference.md section 2) but without acos's infinite slope at 0 and pi.
     """
     bs, sw = shoulder - base, wrist - shoulder
     se, ew = elbow - shoulder, wrist - elbow
@@ -61,7 +61,7 @@ def swivel_state(
 ) -> SwivelState:
     """psi (Eq. 12), its singularity flag and the gradients of psi w.r.t. the elbow and wrist.
 
-    From rpiRobotics/stereo-sew sew_conv.m (REFERENCE.md section 2): with p_SE = E - S,
+    From rpiRobotics/stereo-sew sew_conv.m (docs/reference.md section 2): with p_SE = E - S,
     p_SW = W - S, e_r = unit(BS), p_CE = -e_SW x (e_SW x p_SE), k_y = p_SW x e_r:
     J_psiE = (e_SW x e_CE)^T / |p_CE|,
     J_psiW = (e_SW . e_r) / |k_y| e_y^T - (e_SW . p_SE) / (|p_SW| |p_CE|) (e_SW x e_CE)^T.

@@ -73,7 +73,7 @@ class SwivelComplianceController:
         self._last_feasible: list[tuple[float, float]] = []
 
     def working_limits(self, psi: float, feasible: list[tuple[float, float]]) -> tuple[float, float]:
-        """[psi_min_f, psi_max_f] clamped into the feasible interval holding psi (DESIGN.md section 4)."""
+        """[psi_min_f, psi_max_f] clamped into the feasible interval holding psi (docs/reference.md section 3)."""
         lo, hi = self.params.swivel_min, self.params.swivel_max
         interval = containing_interval(feasible, psi) if self.params.use_feasible_range else None
         if interval is not None:

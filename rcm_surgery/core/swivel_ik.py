@@ -2,7 +2,7 @@
 
 Shimizu et al., "Analytical inverse kinematic computation for 7-DOF redundant
 manipulators with joint limits", IEEE T-RO 24(5), 2008, specialised to the LWR's DH
-(REFERENCE.md section 3). For a flange pose, the shoulder and wrist rotations are affine
+(docs/reference.md section 3). For a flange pose, the shoulder and wrist rotations are affine
 in (sin psi, cos psi):
 
     R_03(psi) = A_s sin psi + B_s cos psi + C_s,   R_47(psi) = A_w sin psi + B_w cos psi + C_w,
@@ -50,6 +50,11 @@ class ArmConfiguration:
     @classmethod
     def of(cls, q: np.ndarray) -> ArmConfiguration:
         return cls(_sign(q[1]), _sign(q[3]), _sign(q[5]))
+
+    @classmethod
+    def every(cls) -> tuple[ArmConfiguration, ...]:
+        """All eight sign combinations."""
+        return tuple(cls(a, b, c) for a in (1, -1) for b in (1, -1) for c in (1, -1))
 
 
 # Entries of R_03 (M) and R_47 (N) that the joint formulas use, as rows of the coefficient
@@ -131,7 +136,7 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
 def swivel_parameterization(
     model: RobotModel, flange_position: object, flange_rotation: object, config: ArmConfiguration
 ) -> SwivelParameterization:
-    """Shimizu's A, B, C matrices for a flange pose (REFERENCE.md section 3).
+    """Shimizu's A, B, C matrices for a flange pose (docs/reference.md section 3).
 
     Raises UnreachableError when the shoulder-wrist distance is outside the range the
     elbow can span (then no swivel angle reaches the pose).
@@ -174,7 +179,7 @@ def _parameterization(
         (shoulder[:, _SHOULDER_ROW, _SHOULDER_COLUMN], wrist[:, _WRIST_ROW, _WRIST_COLUMN]), axis=1
     ).T
     # For the LWR the q3 = 0 plane is the B-S-W reference plane of Eq. 12, with the elbow
-    # on the opposite side when q4 > 0 (REFERENCE.md section 3).
+    # on the opposite side when q4 > 0 (docs/reference.md section 3).
     offset = math.pi if q4 > 0.0 else 0.0
     return SwivelParameterization(shoulder, wrist, table, q4, config, offset)
 

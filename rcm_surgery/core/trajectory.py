@@ -9,16 +9,18 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from rcm_surgery.core.feasible_swivel import SwivelLimits, feasible_swivel_intervals
+from rcm_surgery.core.feasible_swivel import SwivelLimits, pose_swivel_intervals
 from rcm_surgery.core.geometry import norm
 from rcm_surgery.core.interpolator import QuinticSegment, plan_segment
 from rcm_surgery.core.orientation import desired_tool_rotation
 from rcm_surgery.core.robot_model import RobotModel, RobotState
-from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError, tip_parameterization
+from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError
 from rcm_surgery.core.validation import finite_array, positive_array
 
 # Below this distance (m) from the trocar the desired tool direction is not updated.
 ORIENTATION_MIN_DISTANCE = 1e-3
+# R of Eq. 6: the previous desired rotation (keeps the roll about the shaft) or the actual one.
+ORIENTATION_REFERENCES = ("desired", "actual")
 
 
 @dataclass
@@ -60,7 +62,7 @@ class TrajectoryGenerator:
     def __init__(
         self, model: RobotModel, limits: TrajectoryLimits | None = None, orientation_reference: str = "desired"
     ) -> None:
-        if orientation_reference not in ("desired", "actual"):
+        if orientation_reference not in ORIENTATION_REFERENCES:
             raise ValueError(f"orientation_reference must be 'desired' or 'actual', got {orientation_reference!r}")
         self.model = model
         self.limits = limits or TrajectoryLimits()
@@ -105,10 +107,12 @@ class TrajectoryGenerator:
             return f"tool tilt {math.degrees(tilt):.1f} deg from the registered axis exceeds max_tilt"
         rotation = desired_tool_rotation(self._reference_rotation(state), point, self.trocar)
         try:
-            param = tip_parameterization(self.model, point, rotation, ArmConfiguration.of(state.q))
+            intervals = pose_swivel_intervals(
+                self.model, point, rotation, ArmConfiguration.of(state.q), self.joint_limits
+            )
         except UnreachableError as exc:
             return f"target out of reach: {exc}"
-        if not feasible_swivel_intervals(param, self.joint_limits):
+        if not intervals:
             return "target out of reach: no swivel angle within the joint limits"
         return None
 

@@ -4,13 +4,13 @@
   pinocchio (the controllers' model) and MuJoCo (the plant) are both built from this file.
 
   Kinematics, limits and inertias: CentroEPiaggio/kuka-lwr lwr_description/model/kuka_lwr.urdf.xacro
-  (box approximations, not identified values); see REFERENCE.md section 1.
+  (box approximations, not identified values); see docs/reference.md section 1.
   Every link frame has its origin on its driving joint and is aligned with the base at q = 0.
   Velocity limits (deg/s): 110 110 128 128 204 184 184; torque limits (N m): 176 176 100 100 100 38 38
   (CentroEPiaggio; unverified against KUKA's data sheet).
 
   Tool: flange-to-tip length 0.30 m (the joint "tool_tip_joint"; change it here or with
-  rcm_surgery.core.robot_model.robot_description(tool_length_m=...)), shaft radius 5 mm,
+  rcm_surgery.description.robot_description(tool_length_m=...)), shaft radius 5 mm,
   mass 0.2 kg (assumption: laparoscopic instrument with its adapter).
 
   <rcm_surgery_armature>: reflected rotor inertia per joint (kg m^2), read by rcm_surgery for

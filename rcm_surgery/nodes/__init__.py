@@ -1,9 +1,7 @@
-"""rclpy nodes: thin shells mapping parameters, topics and services onto the core.
+"""rclpy nodes: one module per executable, thin adapters of the core, sim and vision layers.
 
-Importing this package defaults ROS_AUTOMATIC_DISCOVERY_RANGE to LOCALHOST (DDS stays on
-this host unless the caller set it) before any node initialises rclpy.
+A node module imports no other node module; what nodes share lives in ``rcm_surgery.ros``
+(whose import defaults ROS_AUTOMATIC_DISCOVERY_RANGE to LOCALHOST).
 """
 
-import os
-
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+import rcm_surgery.ros  # noqa: F401  (DDS discovery on this host unless the caller chose otherwise)

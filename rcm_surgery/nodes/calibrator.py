@@ -1,14 +1,14 @@
 """calibrator: board-to-base and camera-to-base calibration (paper Sec. 4.2), then the process ends.
 
 Run with the driver in manual mode and ``operator_wrench`` among its lockstep inputs: the
-calibrator takes the operator's place and publishes /operator/wrench every cycle, stamped with
+calibrator takes the operator's place and publishes operator/wrench every cycle, stamped with
 the state it answers. Steps:
 
-1. the camera's view: ``detection_frames`` consistent board detections in /camera/image_raw
-   (same detector and gate as the vision node) give T_camera_board;
+1. the camera's view: ``detection_frames`` consistent board detections in camera/image_raw
+   (same detector, gate and averaging as the vision node) give T_camera_board;
 2. reachability: every touch point must be reachable with the tool vertical (analytic IK,
    feasible swivel range from the joint limits);
-3. the operator's hand guides the tool tip onto each touch point (``GuidingHand``, approach
+3. the operator's hand guides the tool tip onto each touch point (``sim.human.TouchSequence``, approach
    from above, settle, record the forward kinematics of the measured joints, lift);
 4. rigid registration (Kabsch, no scale) of the board-frame points onto the touched points:
    T_base_board and its residuals; T_base_camera = T_base_board inv(T_camera_board);
@@ -22,46 +22,31 @@ sees them); only the robot's own measurement enters the result.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import String
 
-from rcm_surgery.core.feasible_swivel import SwivelLimits, feasible_swivel_intervals
+from rcm_surgery.core.feasible_swivel import SwivelLimits, pose_swivel_intervals
 from rcm_surgery.core.robot_model import RobotModel
-from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError, tip_parameterization
+from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError
 from rcm_surgery.core.task_paths import to_frame
-from rcm_surgery.nodes.common import (
-    CYCLE_QOS,
-    LATCHED_QOS,
-    ParameterSpec,
-    ValidatedParameters,
-    request_stop,
-    spin_nodes,
-    stamp_ns,
-)
-from rcm_surgery.nodes.messages import joint_arrays
-from rcm_surgery.nodes.vision import BOARD_PARAMETERS, IMAGE_QOS, board_from_parameters
-from rcm_surgery.sim.experiment import HandGuiding
-from rcm_surgery.sim.scene import load_scene
-from rcm_surgery.vision.calibration import (
-    Calibration,
-    TouchSequence,
-    TouchSettings,
-    board_corners,
-    camera_in_base,
-    rigid_registration,
-    transform_difference,
-)
-from rcm_surgery.vision.detection import BoardDetector, Gate, average_transforms
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.messages import fill_wrench, image_pixels, joint_arrays, stamp_ns
+from rcm_surgery.ros.parameters import BOARD_PARAMETERS, ParameterSpec, ValidatedParameters, board_from_parameters
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
+from rcm_surgery.scenario.experiment import HandGuiding
+from rcm_surgery.scenario.scene import load_scene
+from rcm_surgery.sim.human import TouchSequence, TouchSettings
+from rcm_surgery.vision.calibration import Calibration, board_corners, camera_in_base, rigid_registration
+from rcm_surgery.vision.detection import BoardDetector, BoardTracker, Gate
 
 VERTICAL_TOOL = np.diag([1.0, -1.0, -1.0])  # tool z (flange -> tip) pointing down
-ARM_CONFIGURATIONS = [ArmConfiguration(a, b, c) for a in (1, -1) for b in (1, -1) for c in (1, -1)]
 
 
 def _points(value: list[float], _: dict) -> str | None:
@@ -96,7 +81,7 @@ PARAMETERS = (
 )
 
 
-class CalibratorNode(Node):
+class CalibratorNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("calibrator", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, lambda changed: None)
@@ -118,7 +103,8 @@ class CalibratorNode(Node):
         self.gate = Gate(p["min_markers"], p["max_reprojection_error"])
         self.detector: BoardDetector | None = None
         self.camera_info: CameraInfo | None = None
-        self.detections: list[np.ndarray] = []
+        # Consistent detections (distance only, as many as detection_frames) averaged into T_camera_board.
+        self.tracker = BoardTracker(p["detection_frames"], p["detection_consistency"], math.pi, math.inf, math.pi)
         self.detection_stats: list[tuple[int, float]] = []
         self.camera_board: np.ndarray | None = None
         self.last_reason = "no image received"
@@ -132,11 +118,11 @@ class CalibratorNode(Node):
         self._wall_start = time.monotonic()
         self.wrench = WrenchStamped()
         self.wrench.header.frame_id = "tool_tip"
-        self.pub_wrench = self.create_publisher(WrenchStamped, "/operator/wrench", CYCLE_QOS)
-        self.create_subscription(JointState, "/lwr/joint_states", self._on_state, CYCLE_QOS)
-        self.create_subscription(String, "/lwr/mode", self._on_mode, LATCHED_QOS)
-        self.create_subscription(CameraInfo, "/camera/camera_info", self._on_info, IMAGE_QOS)
-        self.create_subscription(Image, "/camera/image_raw", self._on_image, IMAGE_QOS)
+        self.pub_wrench = io.publisher(self, io.OPERATOR_WRENCH)
+        io.subscription(self, io.JOINT_STATES, self._on_state)
+        io.subscription(self, io.MODE, self._on_mode)
+        io.subscription(self, io.CAMERA_INFO, self._on_info)
+        io.subscription(self, io.CAMERA_IMAGE, self._on_image)
         self.create_timer(1.0, self._check_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"calibration: {len(self.board_points)} board points, output {p['output']}; "
@@ -153,7 +139,7 @@ class CalibratorNode(Node):
 
     def _finish(self) -> None:
         self.phase = "done"
-        request_stop(self)
+        self.request_stop()
 
     def _check_timeout(self) -> None:
         if self.phase != "done" and time.monotonic() - self._wall_start > self.params["timeout"]:
@@ -172,7 +158,7 @@ class CalibratorNode(Node):
             self.detector = BoardDetector(self.board, matrix, np.array(msg.d, dtype=float) if len(msg.d) else None)
 
     def _on_image(self, msg: Image) -> None:
-        if self.phase != "detect":
+        if self.phase != "detect" or self.camera_board is not None:
             return
         if self.images == 0:
             self.get_logger().info("first camera image received: starting")
@@ -180,29 +166,31 @@ class CalibratorNode(Node):
         if self.detector is None:
             self.last_reason = "no camera_info received"
             return
-        if msg.encoding != "rgb8":
-            self.last_reason = f"unsupported image encoding {msg.encoding!r}"
+        try:
+            pixels = image_pixels(msg)
+        except ValueError as exc:
+            self.last_reason = str(exc)
             return
-        pixels = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)[:, : msg.width * 3]
-        detection = self.detector.detect(pixels.reshape(msg.height, msg.width, 3))
+        detection = self.detector.detect(pixels)
         reason = self.gate.reason(detection)
         if reason is not None:
             self.last_reason = reason
-            self.detections, self.detection_stats = [], []
+            self.tracker.reset()
+            self.detection_stats = []
             return
-        if self.detections:
-            distance, _ = transform_difference(self.detections[0], detection.camera_board)
-            if distance > self.params["detection_consistency"]:
-                self.detections, self.detection_stats = [], []
-                self.last_reason = f"inconsistent detections ({distance * 1e3:.2f} mm apart)"
-        self.detections.append(detection.camera_board)
-        self.detection_stats.append((detection.markers, detection.reprojection_rms))
-        if len(self.detections) >= self.params["detection_frames"]:
-            self.camera_board = average_transforms(self.detections)
+        before = self.tracker.run_length
+        stable = self.tracker.update(detection.camera_board)
+        if before and self.tracker.run_length == 1:
+            self.last_reason = "inconsistent detections"
+        # The statistics of the detections in the tracker's current run (the last run_length ones).
+        stats = [*self.detection_stats, (detection.markers, detection.reprojection_rms)]
+        self.detection_stats = stats[len(stats) - self.tracker.run_length :]
+        if stable is not None:
+            self.camera_board = stable
             markers = min(m for m, _ in self.detection_stats)
             rms = max(r for _, r in self.detection_stats)
             self.get_logger().info(
-                f"board detected in {len(self.detections)} images ({markers}+ markers, "
+                f"board detected in {self.tracker.run_length} images ({markers}+ markers, "
                 f"reprojection RMS <= {rms:.3f} px): "
                 f"board at {np.round(self.camera_board[:3, 3], 4).tolist()} m in the camera frame"
             )
@@ -215,17 +203,15 @@ class CalibratorNode(Node):
 
     def _check_reachable(self) -> str | None:
         limits = SwivelLimits(self.model.limits.lower, self.model.limits.upper)
+
+        def reachable(goal: np.ndarray, config: ArmConfiguration) -> bool:
+            try:
+                return bool(pose_swivel_intervals(self.model, goal, VERTICAL_TOOL, config, limits))
+            except UnreachableError:
+                return False
+
         for index, goal in enumerate(self.hand_goals):
-            feasible = False
-            for config in ARM_CONFIGURATIONS:
-                try:
-                    intervals = feasible_swivel_intervals(
-                        tip_parameterization(self.model, goal, VERTICAL_TOOL, config), limits
-                    )
-                except UnreachableError:
-                    continue
-                feasible = feasible or bool(intervals)
-            if not feasible:
+            if not any(reachable(goal, config) for config in ArmConfiguration.every()):
                 return (
                     f"touch point {index} (board {self.board_points[index].tolist()}, base "
                     f"{np.round(goal, 4).tolist()}) is not reachable with the tool vertical"
@@ -303,12 +289,9 @@ class CalibratorNode(Node):
         self._publish_wrench(msg, state.tip_rotation, force, torque)
 
     def _publish_wrench(self, msg: JointState, rotation: np.ndarray, force: np.ndarray, torque: np.ndarray) -> None:
-        w = self.wrench
-        w.header.stamp = msg.header.stamp
-        f, m = rotation.T @ force, rotation.T @ torque  # in the tool_tip frame, at its origin
-        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = f.tolist()
-        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = m.tolist()
-        self.pub_wrench.publish(w)
+        self.wrench.header.stamp = msg.header.stamp
+        fill_wrench(self.wrench.wrench, rotation.T @ force, rotation.T @ torque)  # tool_tip frame, at its origin
+        self.pub_wrench.publish(self.wrench)
 
     def _complete(self) -> None:
         touched = np.array(self.sequence.touched)
@@ -325,7 +308,7 @@ class CalibratorNode(Node):
             image_size=(int(info.width), int(info.height)),
             board=self.board.as_dict(),
             detection={
-                "frames": len(self.detections),
+                "frames": self.tracker.run_length,
                 "min_markers": int(min(m for m, _ in self.detection_stats)),
                 "max_reprojection_rms_px": round(float(max(r for _, r in self.detection_stats)), 4),
             },

@@ -1,9 +1,9 @@
 """camera: the simulated 720p webcam (paper Fig. 5: 1280x720, 30 fps) on simulated time.
 
-Keeps its own copy of the MuJoCo world, posed from /lwr/joint_states, and renders it headless
+Keeps its own copy of the MuJoCo world, posed from lwr/joint_states, and renders it headless
 (EGL) whenever a state's stamp crosses the next frame time (``rate_hz`` of sim time).
-Publishes /camera/image_raw (sensor_msgs/Image rgb8, stamped with the state's stamp, frame
-``webcam_optical``) and /camera/camera_info (true intrinsics, plumb_bob, zero distortion,
+Publishes camera/image_raw (sensor_msgs/Image rgb8, stamped with the state's stamp, frame
+``webcam_optical``) and camera/camera_info (true intrinsics, plumb_bob, zero distortion,
 REP-104 optical frame). It never slows the control loop: it is not a lockstep input of the
 driver, it subscribes best effort with a queue of one and renders the newest state it has,
 skipping frames when rendering falls behind simulated time. Without subscribers it does not
@@ -15,30 +15,18 @@ in this camera's world, a real scene change seen by the detector.
 
 from __future__ import annotations
 
-import array
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image, JointState
+from sensor_msgs.msg import CameraInfo, JointState
 
-from rcm_surgery.nodes.common import ParameterSpec, ValidatedParameters, spin_nodes, stamp_ns
-from rcm_surgery.nodes.vision import IMAGE_QOS
-from rcm_surgery.sim.scene import load_scene
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.messages import diagnostic_array, diagnostic_status, image_message, stamp_ns
+from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
+from rcm_surgery.scenario.scene import load_scene
+from rcm_surgery.sim.camera import OCCLUDERS, SceneRenderer
 from rcm_surgery.sim.world import build_world
-from rcm_surgery.vision.render import OCCLUDERS, SceneRenderer
-
-# The newest state only: the camera must never queue up behind the control loop.
-STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
-
-
-def _one_of(options: tuple[str, ...]):
-    def check(value: str, _: dict) -> str | None:
-        return None if value in options else f"expected one of {list(options)}, got {value!r}"
-
-    return check
 
 
 def _parameters() -> tuple[ParameterSpec, ...]:
@@ -48,14 +36,14 @@ def _parameters() -> tuple[ParameterSpec, ...]:
         ParameterSpec("height", height, "image height (px)", low=48, high=4096, read_only=True),
         ParameterSpec("rate_hz", 30.0, "frames per second of simulated time", low=0.1, high=240.0),
         ParameterSpec(
-            "occluder", "none", "test hook: opaque plate over the board: none | third | full", check=_one_of(OCCLUDERS)
+            "occluder", "none", "test hook: opaque plate over the board: none | third | full", check=one_of(OCCLUDERS)
         ),
-        ParameterSpec("frame_id", "webcam_optical", "optical frame of the images (REP-104)", read_only=True),
+        ParameterSpec("frame_id", io.CAMERA_FRAME, "optical frame of the images (REP-104)", read_only=True),
         ParameterSpec("diagnostics_period", 1.0, "sim s between /diagnostics messages", low=0.01, high=600.0),
     )
 
 
-class CameraNode(Node):
+class CameraNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("camera", **kwargs)
         self.params = ValidatedParameters(self, _parameters(), self._on_parameters)
@@ -71,10 +59,11 @@ class CameraNode(Node):
         self.publish_seconds = 0.0
         self._last_diagnostics_ns: int | None = None
         self.info = self._camera_info()
-        self.pub_image = self.create_publisher(Image, "/camera/image_raw", IMAGE_QOS)
-        self.pub_info = self.create_publisher(CameraInfo, "/camera/camera_info", IMAGE_QOS)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/lwr/joint_states", self._on_state, STATE_QOS)
+        self.pub_image = io.publisher(self, io.CAMERA_IMAGE)
+        self.pub_info = io.publisher(self, io.CAMERA_INFO)
+        self.pub_diagnostics = io.publisher(self, io.DIAGNOSTICS)
+        # The newest state only: the camera must never queue up behind the control loop.
+        io.subscription(self, io.JOINT_STATES, self._on_state, io.NEWEST_QOS)
         self.get_logger().info(
             f"{p['width']}x{p['height']} at {p['rate_hz']} Hz of sim time, occluder {p['occluder']}, "
             f"fx = {self.renderer.camera.matrix[0, 0]:.2f} px"
@@ -116,13 +105,7 @@ class CameraNode(Node):
         start = time.perf_counter()
         pixels = self.renderer.render(msg.position)
         rendered = time.perf_counter()
-        camera = self.renderer.camera
-        image = Image(height=camera.height, width=camera.width, encoding="rgb8", is_bigendian=0, step=camera.width * 3)
-        image.header.stamp = msg.header.stamp
-        image.header.frame_id = self.params["frame_id"]
-        data = array.array("B")
-        data.frombytes(pixels.tobytes())
-        image.data = data
+        image = image_message(pixels, msg.header.stamp, self.params["frame_id"])
         self.info.header.stamp = msg.header.stamp
         self.pub_image.publish(image)
         self.pub_info.publish(self.info)
@@ -136,23 +119,17 @@ class CameraNode(Node):
         if self._last_diagnostics_ns is not None and stamp - self._last_diagnostics_ns < period:
             return
         self._last_diagnostics_ns = stamp
-        array_msg = DiagnosticArray()
-        array_msg.header.stamp = msg.header.stamp
-        status = DiagnosticStatus(name="camera: render", hardware_id="webcam_sim", level=DiagnosticStatus.OK)
         frames = max(self.frames, 1)
-        status.message = f"{self.frames} frames, {self.skipped} skipped"
-        status.values = [
-            KeyValue(key=k, value=v)
-            for k, v in (
-                ("frames", str(self.frames)),
-                ("skipped_frames", str(self.skipped)),
-                ("render_ms_mean", f"{self.render_seconds / frames * 1e3:.2f}"),
-                ("publish_ms_mean", f"{self.publish_seconds / frames * 1e3:.2f}"),
-                ("occluder", self.renderer.occluder),
-            )
-        ]
-        array_msg.status.append(status)
-        self.pub_diagnostics.publish(array_msg)
+        values = (
+            ("frames", self.frames),
+            ("skipped_frames", self.skipped),
+            ("render_ms_mean", f"{self.render_seconds / frames * 1e3:.2f}"),
+            ("publish_ms_mean", f"{self.publish_seconds / frames * 1e3:.2f}"),
+            ("occluder", self.renderer.occluder),
+        )
+        message = f"{self.frames} frames, {self.skipped} skipped"
+        status = diagnostic_status(f"{self.get_name()}: render", "ok", message, io.CAMERA_HARDWARE_ID, values)
+        self.pub_diagnostics.publish(diagnostic_array(msg.header.stamp, [status]))
 
     def close(self) -> None:
         if self.frames:

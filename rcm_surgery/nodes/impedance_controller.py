@@ -1,6 +1,6 @@
 """impedance_controller: the Cartesian compliance law of the surgical task (Eq. 9-10).
 
-Cycle k: /lwr/joint_states and /lwr/desired_pose stamped k -> /lwr/command/task_torque stamped k.
+Cycle k: lwr/joint_states and lwr/desired_pose stamped k -> lwr/command/task_torque stamped k.
 Parameters ``stiffness`` (K_x diagonal, N/m and N m/rad) and ``damping`` (D_x, N s/m and
 N m s/rad), defaults the paper's; changes are validated and apply from the next cycle.
 """
@@ -10,29 +10,38 @@ from __future__ import annotations
 from typing import Any
 
 from geometry_msgs.msg import PoseStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from rcm_surgery.core.impedance import CartesianImpedanceController
+from rcm_surgery.core.impedance import PAPER_DAMPING, PAPER_STIFFNESS, CartesianImpedanceController
 from rcm_surgery.core.robot_model import RobotModel
-from rcm_surgery.nodes.common import CYCLE_QOS, ParameterSpec, ValidatedParameters, spin_nodes
-from rcm_surgery.nodes.messages import joint_arrays, pose_arrays
-from rcm_surgery.nodes.pairing import INPUT_SYNCHRONIZATION, StampPairing
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.messages import joint_arrays, pose_arrays, stamp_ns
+from rcm_surgery.ros.pairing import StampPairing
+from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
 
-PAPER_STIFFNESS = [3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0]
-PAPER_DAMPING = [30.0, 30.0, 30.0, 3.5, 3.5, 3.5]
 PARAMETERS = (
     INPUT_SYNCHRONIZATION,
     ParameterSpec(
-        "stiffness", PAPER_STIFFNESS, "K_x diagonal: x y z (N/m), rx ry rz (N m/rad)", low=0.0, high=20000.0, length=6
+        "stiffness",
+        list(PAPER_STIFFNESS),
+        "K_x diagonal: x y z (N/m), rx ry rz (N m/rad)",
+        low=0.0,
+        high=20000.0,
+        length=6,
     ),
     ParameterSpec(
-        "damping", PAPER_DAMPING, "D_x diagonal: x y z (N s/m), rx ry rz (N m s/rad)", low=0.0, high=2000.0, length=6
+        "damping",
+        list(PAPER_DAMPING),
+        "D_x diagonal: x y z (N s/m), rx ry rz (N m s/rad)",
+        low=0.0,
+        high=2000.0,
+        length=6,
     ),
 )
 
 
-class ImpedanceControllerNode(Node):
+class ImpedanceControllerNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("impedance_controller", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
@@ -41,10 +50,10 @@ class ImpedanceControllerNode(Node):
         self.law = CartesianImpedanceController(model, self.params["stiffness"], self.params["damping"])
         self.pending_gains: dict[str, Any] = {}
         self.command = JointState(name=self.joint_names)
-        self.pub = self.create_publisher(JointState, "/lwr/command/task_torque", CYCLE_QOS)
+        self.pub = io.publisher(self, io.TASK_TORQUE)
         self.pairing = StampPairing(("state", "desired"), self._cycle, self.params["input_synchronization"])
-        self.create_subscription(JointState, "/lwr/joint_states", lambda m: self.pairing.add("state", m), CYCLE_QOS)
-        self.create_subscription(PoseStamped, "/lwr/desired_pose", lambda m: self.pairing.add("desired", m), CYCLE_QOS)
+        io.subscription(self, io.JOINT_STATES, lambda m: self.pairing.add("state", stamp_ns(m.header.stamp), m))
+        io.subscription(self, io.DESIRED_POSE, lambda m: self.pairing.add("desired", stamp_ns(m.header.stamp), m))
 
     def _on_parameters(self, changed: dict[str, Any]) -> None:
         self.pending_gains.update(changed)  # applied at the start of the next cycle

@@ -9,31 +9,27 @@ from __future__ import annotations
 
 from typing import Any
 
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from rcm_surgery.nodes.common import CYCLE_QOS, ParameterSpec, ValidatedParameters, spin_nodes
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, subset_of
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
 
-STREAMS = ("task_torque", "nullspace_torque")
-
-
-def _streams(value: list[str], _: dict) -> str | None:
-    unknown = [v for v in value if v not in STREAMS]
-    return f"unknown streams {unknown}" if unknown else None
+STREAMS = {"task_torque": io.TASK_TORQUE, "nullspace_torque": io.NULLSPACE_TORQUE}
 
 
-class MinimalController(Node):
+class MinimalController(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("minimal_controller", **kwargs)
         self.params = ValidatedParameters(
-            self, (ParameterSpec("streams", list(STREAMS), "command topics to answer", check=_streams),), self._apply
+            self,
+            (ParameterSpec("streams", list(STREAMS), "command topics to answer", check=subset_of(STREAMS)),),
+            self._apply,
         )
-        self.publishers_ = {
-            name: self.create_publisher(JointState, f"/lwr/command/{name}", CYCLE_QOS) for name in STREAMS
-        }
+        self.publishers_ = {name: io.publisher(self, topic) for name, topic in STREAMS.items()}
         self.active = list(self.params["streams"])
         self.command = JointState()  # reused: building rclpy messages costs ~15 us
-        self.create_subscription(JointState, "/lwr/joint_states", self._on_state, CYCLE_QOS)
+        io.subscription(self, io.JOINT_STATES, self._on_state)
 
     def _apply(self, changed: dict[str, Any]) -> None:
         self.active = list(changed.get("streams", self.active))

@@ -1,23 +1,27 @@
 """nullspace_controller: swivel-angle null-space compliance (Eq. 11-14) with the feasible range.
 
-Cycle k: /lwr/joint_states and /lwr/external_torque stamped k -> /lwr/command/nullspace_torque,
-/swivel/state (JointState "swivel": position psi, velocity psi_dot, effort F_psi_z) and
-/swivel/limits (JointState: working_min, working_max, then feasible_min_i, feasible_max_i).
+Cycle k: lwr/joint_states and lwr/external_torque stamped k -> lwr/command/nullspace_torque,
+swivel/state (JointState "swivel": position psi, velocity psi_dot, effort F_psi_z) and
+swivel/limits (JointState: working_min, working_max, then feasible_min_i, feasible_max_i).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 from typing import Any
 
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.swivel_compliance import SwivelComplianceController, SwivelComplianceParameters
-from rcm_surgery.nodes.common import CYCLE_QOS, ParameterSpec, ValidatedParameters, spin_nodes
-from rcm_surgery.nodes.messages import all_finite, joint_arrays
-from rcm_surgery.nodes.pairing import INPUT_SYNCHRONIZATION, StampPairing
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.messages import all_finite, joint_arrays, stamp_ns
+from rcm_surgery.ros.pairing import StampPairing
+from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
+
+DEFAULTS = SwivelComplianceParameters()
 
 
 def _below_max(value: float, current: dict) -> str | None:
@@ -31,23 +35,47 @@ def _above_min(value: float, current: dict) -> str | None:
 PARAMETERS = (
     INPUT_SYNCHRONIZATION,
     ParameterSpec(
-        "swivel_min", -0.6, "psi_min_f, working lower limit (rad)", low=-math.pi, high=math.pi, check=_below_max
+        "swivel_min",
+        DEFAULTS.swivel_min,
+        "psi_min_f, working lower limit (rad)",
+        low=-math.pi,
+        high=math.pi,
+        check=_below_max,
     ),
     ParameterSpec(
-        "swivel_max", 0.6, "psi_max_f, working upper limit (rad)", low=-math.pi, high=math.pi, check=_above_min
+        "swivel_max",
+        DEFAULTS.swivel_max,
+        "psi_max_f, working upper limit (rad)",
+        low=-math.pi,
+        high=math.pi,
+        check=_above_min,
     ),
-    ParameterSpec("k_psi", 150.0, "swivel stiffness k_psi (N/rad), Eq. 14", low=0.0, high=10000.0),
-    ParameterSpec("d_psi", 5.0, "swivel damping d_psi beyond the limits (N s/rad), Eq. 14", low=0.0, high=1000.0),
+    ParameterSpec("k_psi", DEFAULTS.k_psi, "swivel stiffness k_psi (N/rad), Eq. 14", low=0.0, high=10000.0),
     ParameterSpec(
-        "d_psi_free", 0.0, "extension: swivel damping between the limits (N s/rad); paper: 0", low=0.0, high=1000.0
+        "d_psi", DEFAULTS.d_psi, "swivel damping d_psi beyond the limits (N s/rad), Eq. 14", low=0.0, high=1000.0
     ),
-    ParameterSpec("compliance_enabled", True, "False sets F_psi_z = 0 (Experiment 1 after 105 s)"),
-    ParameterSpec("use_feasible_range", True, "clamp the working limits into the feasible interval holding psi"),
-    ParameterSpec("feasible_margin", 0.25, "rad kept between working and feasible limits", low=0.0, high=1.0),
+    ParameterSpec(
+        "d_psi_free",
+        DEFAULTS.d_psi_free,
+        "extension: swivel damping between the limits (N s/rad); paper: 0",
+        low=0.0,
+        high=1000.0,
+    ),
+    ParameterSpec(
+        "compliance_enabled", DEFAULTS.compliance_enabled, "False sets F_psi_z = 0 (Experiment 1 after 105 s)"
+    ),
+    ParameterSpec(
+        "use_feasible_range",
+        DEFAULTS.use_feasible_range,
+        "clamp the working limits into the feasible interval holding psi",
+    ),
+    ParameterSpec(
+        "feasible_margin", DEFAULTS.feasible_margin, "rad kept between working and feasible limits", low=0.0, high=1.0
+    ),
 )
 
 
-class NullspaceControllerNode(Node):
+class NullspaceControllerNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("nullspace_controller", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
@@ -58,27 +86,15 @@ class NullspaceControllerNode(Node):
         self.command = JointState(name=self.joint_names)
         self.swivel = JointState(name=["swivel"])
         self.limits = JointState()
-        self.pub_command = self.create_publisher(JointState, "/lwr/command/nullspace_torque", CYCLE_QOS)
-        self.pub_swivel = self.create_publisher(JointState, "/swivel/state", CYCLE_QOS)
-        self.pub_limits = self.create_publisher(JointState, "/swivel/limits", CYCLE_QOS)
+        self.pub_command = io.publisher(self, io.NULLSPACE_TORQUE)
+        self.pub_swivel = io.publisher(self, io.SWIVEL_STATE)
+        self.pub_limits = io.publisher(self, io.SWIVEL_LIMITS)
         self.pairing = StampPairing(("state", "external"), self._cycle, self.params["input_synchronization"])
-        self.create_subscription(JointState, "/lwr/joint_states", lambda m: self.pairing.add("state", m), CYCLE_QOS)
-        self.create_subscription(
-            JointState, "/lwr/external_torque", lambda m: self.pairing.add("external", m), CYCLE_QOS
-        )
+        io.subscription(self, io.JOINT_STATES, lambda m: self.pairing.add("state", stamp_ns(m.header.stamp), m))
+        io.subscription(self, io.EXTERNAL_TORQUE, lambda m: self.pairing.add("external", stamp_ns(m.header.stamp), m))
 
     def _core_parameters(self) -> SwivelComplianceParameters:
-        names = (
-            "swivel_min",
-            "swivel_max",
-            "k_psi",
-            "d_psi",
-            "d_psi_free",
-            "compliance_enabled",
-            "use_feasible_range",
-            "feasible_margin",
-        )
-        return SwivelComplianceParameters(**{name: self.params[name] for name in names})
+        return SwivelComplianceParameters(**{f.name: self.params[f.name] for f in fields(SwivelComplianceParameters)})
 
     def _on_parameters(self, changed: dict[str, Any]) -> None:
         self.parameters_changed = True  # applied at the start of the next cycle

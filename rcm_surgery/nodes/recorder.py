@@ -19,26 +19,28 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMessage
 
-from rcm_surgery.nodes.common import ParameterSpec, ValidatedParameters, request_stop, spin_nodes
-from rcm_surgery.recording.clock import ReceiveClock, clock_from_cdr
+from rcm_surgery.recording.clock import ReceiveClock
 from rcm_surgery.recording.errors import BagError
 from rcm_surgery.recording.msgdefs import message_class, message_definition, type_description_hash
-from rcm_surgery.recording.qos import QosChoice, qos_to_dict, request_for_offers
+from rcm_surgery.recording.qos import qos_to_dict, request_for_offers
 from rcm_surgery.recording.throttle import RateGate
 from rcm_surgery.recording.topics import select_topics
 from rcm_surgery.recording.writer import COMPRESSIONS, BagWriter
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.cdr import decode_clock
+from rcm_surgery.ros.interfaces import rclpy_qos
+from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, declare_string_list, one_of
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
 
 IMAGE_TYPES = frozenset({"sensor_msgs/msg/Image"})
 PENDING_LIMIT = 10000  # messages held while a sim-time recording waits for its first /clock
@@ -51,10 +53,6 @@ class _Received:
     received: int  # DDS receive time (wall ns)
     publish_time: int  # DDS source time (ns), 0 if unknown
     sequence: int
-
-
-def _one_of(choices: Sequence[str]) -> Callable[[Any, dict[str, Any]], str | None]:
-    return lambda value, _: None if value in choices else f"{value!r} is not one of {list(choices)}"
 
 
 PARAMETERS = [
@@ -104,7 +102,7 @@ PARAMETERS = [
         "none",
         "MCAP chunk compression: none | zstd | lz4",
         read_only=True,
-        check=_one_of(sorted(COMPRESSIONS)),
+        check=one_of(sorted(COMPRESSIONS)),
     ),
     ParameterSpec(
         "queue_depth", 1000, "subscription history depth per topic (messages)", low=1, high=100000, read_only=True
@@ -112,29 +110,12 @@ PARAMETERS = [
 ]
 
 
-def declare_string_list(node: Node, name: str, description: str) -> list[str]:
-    """A read-only string-array parameter; unset or [] is the empty list (rclpy cannot type an empty list)."""
-    descriptor = ParameterDescriptor(description=description, read_only=True)
-    value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
-    return list(value or [])
-
-
 def output_path(pattern: str, now: float | None = None) -> str:
     """The output directory: ``{stamp}`` becomes the local time YYYYmmdd_HHMMSS."""
     return pattern.replace("{stamp}", time.strftime("%Y%m%d_%H%M%S", time.localtime(now)))
 
 
-def rclpy_qos(choice: QosChoice) -> QoSProfile:
-    """The rclpy profile (keep last) of a QoS choice of the recording core."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=choice.depth,
-        reliability=ReliabilityPolicy[choice.reliability.upper()],
-        durability=DurabilityPolicy[choice.durability.upper()],
-    )
-
-
-class RecorderNode(Node):
+class RecorderNode(ProcessNode):
     """Subscribes raw to the selected topics and appends every received message to a BagWriter."""
 
     def __init__(self, **kwargs: Any):
@@ -150,7 +131,6 @@ class RecorderNode(Node):
         except (BagError, ValueError) as exc:
             self.get_logger().error(str(exc))
             raise
-        self.exit_code = 0
         self._recording: dict[str, Any] = {}
         self._gates: dict[str, RateGate] = {}
         self._skipped: set[str] = set()
@@ -170,7 +150,7 @@ class RecorderNode(Node):
         if self._sim_time:
             clock_qos = QoSProfile(depth=self.params["queue_depth"], reliability=ReliabilityPolicy.BEST_EFFORT)
             self._clock_subscription = self._reader.create_subscription(
-                ClockMessage, "/clock", lambda _: None, clock_qos, raw=True
+                ClockMessage, io.CLOCK.name, lambda _: None, clock_qos, raw=True
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # flush and discover even when sim time stalls
         self.create_timer(self.params["discovery_period"], self._discover, clock=steady)
@@ -241,7 +221,7 @@ class RecorderNode(Node):
         if self._clock_subscription is not None:
             for data, info in self._taken(self._clock_subscription):
                 try:
-                    self._receive_clock.add(info.get("received_timestamp") or time.time_ns(), clock_from_cdr(data))
+                    self._receive_clock.add(info.get("received_timestamp") or time.time_ns(), decode_clock(data))
                 except ValueError as exc:
                     self.get_logger().error(f"/clock: {exc}", throttle_duration_sec=5.0)
         batch = [
@@ -311,9 +291,8 @@ class RecorderNode(Node):
 
     def _fail(self, reason: str) -> None:
         self.get_logger().error(f"{reason}; stopping")
-        self.exit_code = 1
         self._closed = True
-        request_stop(self)
+        self.request_stop(exit_code=1)
 
     # -- results -----------------------------------------------------------------------------
     def message_counts(self) -> dict[str, int]:
@@ -355,10 +334,7 @@ class RecorderNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    try:
-        return spin_nodes([RecorderNode], args)
-    except (BagError, ValueError):  # bad output or parameter: the node logged why
-        return 2
+    return spin_nodes([RecorderNode], args, startup_errors=(BagError, ValueError))
 
 
 if __name__ == "__main__":

@@ -20,21 +20,23 @@ from collections.abc import Sequence
 from typing import Any
 
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from rcm_surgery.nodes.common import ParameterSpec, ValidatedParameters, ns_stamp, spin_nodes
-from rcm_surgery.nodes.recorder import declare_string_list, rclpy_qos  # shared by both bag nodes
 from rcm_surgery.recording.errors import BagError
 from rcm_surgery.recording.msgdefs import message_class
 from rcm_surgery.recording.playback import PlaybackClock
 from rcm_surgery.recording.qos import offer_for_replay
 from rcm_surgery.recording.reader import BagReader
 from rcm_surgery.recording.topics import select_topics, unknown_topics
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.interfaces import rclpy_qos
+from rcm_surgery.ros.messages import ns_stamp
+from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, declare_string_list
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
 
-CLOCK_TOPIC = "/clock"
+CLOCK_TOPIC = io.CLOCK.name
 _MAX_SLEEP = 0.02  # s: bound on how late a pause, stop or rate change is noticed
 
 PARAMETERS = [
@@ -63,7 +65,7 @@ PARAMETERS = [
 ]
 
 
-class ReplayNode(Node):
+class ReplayNode(ProcessNode):
     """Plays a bag back on its topics; ``done`` is set (and the process stopped) at the end."""
 
     def __init__(self, **kwargs: Any):
@@ -85,7 +87,6 @@ class ReplayNode(Node):
             if self.params["clock"]
             else None
         )
-        self.exit_code = 0
         self.published = 0
         self.done = threading.Event()
         self._stop = threading.Event()
@@ -161,9 +162,8 @@ class ReplayNode(Node):
             self.exit_code = 1
         finally:
             self.done.set()
-            stop = getattr(self, "stop_event", None)  # set by spin_nodes: end the process
-            if stop is not None and not self._stop.is_set():
-                stop.set()
+            if not self._stop.is_set():  # the bag is done: end the process
+                self.request_stop()
 
     def _play_once(self) -> int:
         """One pass through the bag; the number of messages published."""
@@ -213,10 +213,7 @@ class ReplayNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    try:
-        return spin_nodes([ReplayNode], args)
-    except (BagError, ValueError):  # bad bag or parameter: the node logged why
-        return 2
+    return spin_nodes([ReplayNode], args, startup_errors=(BagError, ValueError))
 
 
 if __name__ == "__main__":

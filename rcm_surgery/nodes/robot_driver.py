@@ -1,16 +1,17 @@
 """robot_driver: the simulated LWR 4+ behind an FRI-like interface (paper Fig. 6, "LWR4+ FRI Server").
 
-Publishes /clock, /lwr/joint_states (position, velocity, measured torque), /lwr/external_torque
-(tau_ext_hat in Eq. 7's convention, as JointState effort), /lwr/tool_pose, /lwr/mode (latched)
-and FRI-style statistics on /diagnostics. Accepts /lwr/command/task_torque and
-/lwr/command/nullspace_torque (JointState effort, stamped with the state they answer) and
-/operator/wrench (WrenchStamped: force/torque in frame_id's frame at its origin). Adds
-C_hat q_dot + g_hat and tau_ext_hat (Eq. 8), saturates, steps MuJoCo.
+Publishes /clock, lwr/joint_states (position, velocity, measured torque), lwr/external_torque
+(tau_ext_hat in Eq. 7's convention, as JointState effort), lwr/tool_pose, lwr/mode (latched)
+and FRI-style statistics on /diagnostics. Accepts lwr/command/task_torque and
+lwr/command/nullspace_torque (JointState effort, stamped with the state they answer) and
+operator/wrench (WrenchStamped: force/torque in frame_id's frame at its origin). Services
+lwr/switch_to_manual, lwr/switch_to_operative, lwr/switch_to_hold (std_srvs/Trigger; a
+refused switch says why).
 
-Synchronisation (DESIGN.md section 6): ``lockstep`` waits, after publishing state k, for every
-required input stamped k, then steps; ``realtime`` steps on the wall clock with the latest
-commands and counts late ones. Modes manual / operative / hold via std_srvs/Trigger on
-/lwr/switch_to_manual, /lwr/switch_to_operative, /lwr/switch_to_hold.
+The node maps ROS onto ``sim.fri_server.FriServer`` (modes, streams, Eq. 8, physics) and the
+schedules of ``sim.scheduling`` (docs/architecture.md, "Timing"): ``lockstep`` waits, after
+publishing state k, for every required input stamped k, then steps; ``realtime`` steps on the
+wall clock with the latest commands and counts late ones.
 """
 
 from __future__ import annotations
@@ -20,59 +21,37 @@ import time
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from rcm_surgery.core.robot_model import RobotModel
-from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError, inverse_kinematics
-from rcm_surgery.nodes.common import (
-    BASE_FRAME,
-    CYCLE_QOS,
-    LATCHED_QOS,
-    ParameterSpec,
-    ValidatedParameters,
-    ns_stamp,
-    publish_delivered,
-    request_stop,
-    spin_nodes,
-    stamp_ns,
-)
-from rcm_surgery.sim.fri import StreamStats
-from rcm_surgery.sim.lwr import MODES, AppliedWrench, DriverSettings, SimulatedLWR
-from rcm_surgery.sim.world import build_world
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.messages import diagnostic_array, diagnostic_status, matrix_quaternion, ns_stamp, stamp_ns
+from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of, subset_of
+from rcm_surgery.ros.process import ProcessNode, publish_delivered, spin_nodes
+from rcm_surgery.sim.fri_server import INPUTS, FriServer
+from rcm_surgery.sim.initial_pose import initial_configuration
+from rcm_surgery.sim.lwr import HOLD_DAMPING, HOLD_STIFFNESS, LIMIT_MARGIN, MANUAL_DAMPING, DriverSettings, SimulatedLWR
+from rcm_surgery.sim.modes import MODES
+from rcm_surgery.sim.scheduling import LockstepSchedule
+from rcm_surgery.sim.world import PHYSICS_STEP, build_world
 
-INPUTS = ("task_torque", "nullspace_torque", "operator_wrench")
-TORQUE_INPUTS = ("task_torque", "nullspace_torque")
-
-
-def _subset_of_inputs(value: list[str], _: dict) -> str | None:
-    unknown = [v for v in value if v not in INPUTS]
-    return f"lockstep_inputs: unknown {unknown}, expected a subset of {list(INPUTS)}" if unknown else None
+FREE_RUN_SLICE_S = 0.005  # wall s of cycles run back to back when nothing is awaited (services served between)
 
 
 def _rate_divides_physics(value: float, _: dict) -> str | None:
-    cycles = 1000.0 / value
+    cycles = 1.0 / (value * PHYSICS_STEP)
     return None if abs(cycles - round(cycles)) < 1e-9 else "control_rate must divide the 1 kHz physics rate"
-
-
-def _one_of(options: tuple[str, ...]):
-    def check(value: str, _: dict) -> str | None:
-        return None if value in options else f"expected one of {list(options)}, got {value!r}"
-
-    return check
 
 
 PARAMETERS = (
     ParameterSpec("profile", "ideal", "realism profile (config/profiles/<name>.yaml or a path)", read_only=True),
     ParameterSpec(
-        "synchronization", "lockstep", "lockstep | realtime", check=_one_of(("lockstep", "realtime")), read_only=True
+        "synchronization", "lockstep", "lockstep | realtime", check=one_of(("lockstep", "realtime")), read_only=True
     ),
     ParameterSpec(
         "control_rate",
@@ -87,7 +66,7 @@ PARAMETERS = (
         "lockstep_inputs",
         list(INPUTS),
         "inputs lockstep waits for each cycle (subset of task_torque, nullspace_torque, operator_wrench)",
-        check=_subset_of_inputs,
+        check=subset_of(INPUTS),
         read_only=True,
     ),
     ParameterSpec(
@@ -102,11 +81,11 @@ PARAMETERS = (
     ),
     ParameterSpec("compensate_external_torque", True, "add tau_ext_hat in Eq. 8 (paper: true)"),
     ParameterSpec(
-        "joint_limit_margin", 0.035, "rad before a position limit where operative mode holds", low=0.0, high=0.5
+        "joint_limit_margin", LIMIT_MARGIN, "rad before a position limit where operative mode holds", low=0.0, high=0.5
     ),
     ParameterSpec(
         "manual_damping",
-        [2.0, 2.0, 1.0, 1.0, 0.5, 0.2, 0.2],
+        list(MANUAL_DAMPING),
         "joint damping in manual mode (N m s/rad)",
         low=0.0,
         high=100.0,
@@ -114,19 +93,14 @@ PARAMETERS = (
     ),
     ParameterSpec(
         "hold_stiffness",
-        [600.0, 600.0, 300.0, 300.0, 150.0, 60.0, 60.0],
+        list(HOLD_STIFFNESS),
         "joint stiffness of the hold mode (N m/rad)",
         low=0.0,
         high=5000.0,
         length=7,
     ),
     ParameterSpec(
-        "hold_damping",
-        [40.0, 40.0, 20.0, 20.0, 8.0, 3.0, 3.0],
-        "joint damping of the hold mode (N m s/rad)",
-        low=0.0,
-        high=500.0,
-        length=7,
+        "hold_damping", list(HOLD_DAMPING), "joint damping of the hold mode (N m s/rad)", low=0.0, high=500.0, length=7
     ),
     ParameterSpec(
         "initial_joint_positions", [0.0], "initial joints (rad, 7 values); [0.0] = use the tool pose", read_only=True
@@ -154,16 +128,17 @@ PARAMETERS = (
     ParameterSpec("diagnostics_period", 0.1, "sim seconds between /diagnostics messages", low=0.002, high=60.0),
     ParameterSpec("max_sim_time", 0.0, "stop the process at this sim time (s); 0 = never", low=0.0, high=1e7),
 )
+SETTINGS = ("manual_damping", "hold_stiffness", "hold_damping")
 
 
-class RobotDriver(Node):
-    """The simulated robot, its FRI-like controller box, modes and watchdog."""
+class RobotDriver(ProcessNode):
+    """ROS adapter of the simulated robot's controller box: topics, services, parameters, timers."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("robot_driver", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
         p = self.params
-        self.model = RobotModel()
+        model = RobotModel()
         settings = DriverSettings(
             compensate_external_torque=p["compensate_external_torque"],
             manual_damping=np.array(p["manual_damping"], dtype=float),
@@ -171,287 +146,167 @@ class RobotDriver(Node):
             hold_damping=np.array(p["hold_damping"], dtype=float),
             limit_margin=p["joint_limit_margin"],
         )
-        self.robot = SimulatedLWR(build_world(p["profile"]), self.model, settings)
-        self.robot.reset(self._initial_configuration())
-        self.joint_names = list(self.model.joint_names)
-        self.period_ns = round(1e9 / p["control_rate"])
+        robot = SimulatedLWR(build_world(p["profile"]), model, settings)
+        robot.reset(
+            initial_configuration(
+                model,
+                p["initial_joint_positions"],
+                p["initial_tool_position"],
+                p["initial_tool_rpy"],
+                p["initial_swivel"],
+                p["initial_arm_configuration"],
+            )
+        )
         self.lockstep = p["synchronization"] == "lockstep"
         self.required = tuple(p["lockstep_inputs"]) if self.lockstep else ()
-
-        self.cycle = 0
-        self._measured_cycle = -1  # the cycle the state messages hold
-        self.stats = {name: StreamStats(name) for name in INPUTS}
-        self.commands = {name: np.zeros(7) for name in TORQUE_INPUTS}
-        self.wrench: AppliedWrench | None = None
-        self.trocar_registered = False
-        self.watchdog_trips = 0
-        self.saturated_cycles = 0
-        self.hold_reason = ""
+        self.server = FriServer(
+            robot, round(1e9 / p["control_rate"]), p["watchdog_cycles"], self._publish_mode, self._log
+        )
+        self.schedule = LockstepSchedule(self.required, p["lockstep_timeout"])
+        self.joint_names = list(model.joint_names)
         self._published_wall = 0.0
-        self._started = not self.required
         self._last_diagnostics_ns = -1
-        self.external_estimate = self.robot.external_torque_estimate()
-        self.exit_code = 0
+        self._stopping = False
 
         self._msg_joints = JointState(name=self.joint_names)
         self._msg_external = JointState(name=self.joint_names)
         self._msg_pose = PoseStamped()
-        self._msg_pose.header.frame_id = BASE_FRAME
+        self._msg_pose.header.frame_id = io.BASE_FRAME
         self._msg_clock = ClockMsg()
-        self.pub_clock = self.create_publisher(ClockMsg, "/clock", CYCLE_QOS)
-        self.pub_joints = self.create_publisher(JointState, "/lwr/joint_states", CYCLE_QOS)
-        self.pub_external = self.create_publisher(JointState, "/lwr/external_torque", CYCLE_QOS)
-        self.pub_pose = self.create_publisher(PoseStamped, "/lwr/tool_pose", CYCLE_QOS)
-        self.pub_mode = self.create_publisher(String, "/lwr/mode", LATCHED_QOS)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", CYCLE_QOS)
-        self.create_subscription(
-            JointState, "/lwr/command/task_torque", lambda m: self._on_torque("task_torque", m), CYCLE_QOS
-        )
-        self.create_subscription(
-            JointState, "/lwr/command/nullspace_torque", lambda m: self._on_torque("nullspace_torque", m), CYCLE_QOS
-        )
-        self.create_subscription(WrenchStamped, "/operator/wrench", self._on_wrench, CYCLE_QOS)
-        self.create_subscription(PointStamped, "/trocar", self._on_trocar, LATCHED_QOS)
+        self.pub_clock = io.publisher(self, io.CLOCK)
+        self.pub_joints = io.publisher(self, io.JOINT_STATES)
+        self.pub_external = io.publisher(self, io.EXTERNAL_TORQUE)
+        self.pub_pose = io.publisher(self, io.TOOL_POSE)
+        self.pub_mode = io.publisher(self, io.MODE)
+        self.pub_diagnostics = io.publisher(self, io.DIAGNOSTICS)
+        io.subscription(self, io.TASK_TORQUE, lambda m: self._on_torque("task_torque", m))
+        io.subscription(self, io.NULLSPACE_TORQUE, lambda m: self._on_torque("nullspace_torque", m))
+        io.subscription(self, io.OPERATOR_WRENCH, self._on_wrench)
+        io.subscription(self, io.TROCAR, self._on_trocar)
         for mode in MODES:
-            self.create_service(Trigger, f"/lwr/switch_to_{mode}", lambda req, res, m=mode: self._on_switch(m, res))
+            self.create_service(Trigger, io.switch_service(mode), lambda req, res, m=mode: self._on_switch(m, res))
 
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self._stopping = False
         if self.lockstep:
             self.create_timer(0.002, self._lockstep_watch, clock=wall)
         else:
-            self.create_timer(self.period_ns * 1e-9, self._realtime_tick, clock=wall)
-        self._publish_mode()
+            self.create_timer(self.server.period_ns * 1e-9, self._realtime_tick, clock=wall)
+        self._publish_mode(self.server.mode, "start")
         self._publish_state()
         self.get_logger().info(
-            f"{p['synchronization']} at {p['control_rate']:.0f} Hz, profile {p['profile']}, mode {self.robot.mode}, "
+            f"{p['synchronization']} at {p['control_rate']:.0f} Hz, profile {p['profile']}, mode {self.server.mode}, "
             f"waiting for {list(self.required) or 'nothing'}"
         )
 
-    # -- set-up ---------------------------------------------------------------------------
-    def _initial_configuration(self) -> np.ndarray:
-        p = self.params
-        joints = list(p["initial_joint_positions"])
-        if len(joints) == 7:
-            return np.array(joints, dtype=float)
-        if joints != [0.0]:
-            raise ValueError(f"initial_joint_positions must have 7 values (or [0.0]), got {joints}")
-        gc = [int(v) for v in p["initial_arm_configuration"]]
-        if len(gc) != 3 or any(v not in (-1, 1) for v in gc):
-            raise ValueError(f"initial_arm_configuration must be three signs (+-1), got {gc}")
-        rotation = pin.rpy.rpyToMatrix(*[float(v) for v in p["initial_tool_rpy"]])
-        try:
-            return inverse_kinematics(
-                self.model,
-                np.array(p["initial_tool_position"], dtype=float),
-                rotation,
-                p["initial_swivel"],
-                ArmConfiguration(*gc),
-            )
-        except UnreachableError as exc:
-            raise ValueError(f"initial tool pose unreachable: {exc}") from exc
+    def _log(self, level: str, text: str) -> None:
+        logger = self.get_logger()  # one call site per severity: rclpy refuses to mix them
+        if level == "error":
+            logger.error(text)
+        elif level == "warning":
+            logger.warning(text)
+        else:
+            logger.info(text)
 
     def _on_parameters(self, changed: dict[str, Any]) -> None:
-        s = self.robot.settings
-        for name in ("manual_damping", "hold_stiffness", "hold_damping"):
+        s = self.server.robot.settings
+        for name in SETTINGS:
             if name in changed:
                 setattr(s, name, np.array(changed[name], dtype=float))
         if "compensate_external_torque" in changed:
             s.compensate_external_torque = changed["compensate_external_torque"]
         if "joint_limit_margin" in changed:
             s.limit_margin = changed["joint_limit_margin"]
+        if "watchdog_cycles" in changed:
+            self.server.watchdog_cycles = changed["watchdog_cycles"]
+        if "lockstep_timeout" in changed:
+            self.schedule.timeout_s = changed["lockstep_timeout"]
 
     # -- inputs ---------------------------------------------------------------------------
+    def _latency(self) -> float:
+        return time.perf_counter() - self._published_wall
+
     def _on_torque(self, name: str, msg: JointState) -> None:
-        reason = None
-        if list(msg.name) != self.joint_names:
-            reason = f"joint names {list(msg.name)} != {self.joint_names}"
-        elif len(msg.effort) != 7:
-            reason = f"{len(msg.effort)} efforts, expected 7"
-        elif not all(math.isfinite(v) for v in msg.effort):
-            reason = "NaN or inf effort"
-        if reason is not None:
-            self._reject(name, reason)
-            return
-        self.commands[name] = np.array(msg.effort, dtype=float)
-        self._received(name, stamp_ns(msg.header.stamp))
+        accepted = self.server.command(name, stamp_ns(msg.header.stamp), msg.name, msg.effort, self._latency()) is None
+        if accepted:
+            self._maybe_step()
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
-        values = [
-            msg.wrench.force.x,
-            msg.wrench.force.y,
-            msg.wrench.force.z,
-            msg.wrench.torque.x,
-            msg.wrench.torque.y,
-            msg.wrench.torque.z,
-        ]
-        body = msg.header.frame_id
-        if not all(math.isfinite(v) for v in values):
-            self._reject("operator_wrench", "NaN or inf wrench")
-            return
-        try:
-            self.robot.world.body_id(body)
-        except ValueError:
-            self._reject("operator_wrench", f"unknown body {body!r}")
-            return
-        self.wrench = AppliedWrench(body, np.array(values[:3]), np.array(values[3:]))
-        self._received("operator_wrench", stamp_ns(msg.header.stamp))
-
-    def _reject(self, name: str, reason: str) -> None:
-        self.stats[name].invalid += 1
-        self.get_logger().error(f"invalid {name} command rejected: {reason}")
-        if name in TORQUE_INPUTS:
-            self.commands[name] = np.zeros(7)
-            if self.robot.mode == "operative":
-                self._enter_hold(f"invalid {name} command: {reason}")
-
-    def _received(self, name: str, stamp: int) -> None:
-        stats = self.stats[name]
-        if stamp == self._current_stamp and stats.last_stamp_ns != stamp:
-            stats.record_latency(time.perf_counter() - self._published_wall)
-        stats.last_stamp_ns = stamp
-        if self.lockstep and self._inputs_complete():
-            self._advance()
+        f, m = msg.wrench.force, msg.wrench.torque
+        stamp = stamp_ns(msg.header.stamp)
+        if (
+            self.server.apply_wrench(stamp, msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z), self._latency())
+            is None
+        ):
+            self._maybe_step()
 
     def _on_trocar(self, msg: PointStamped) -> None:
-        self.trocar_registered = all(math.isfinite(v) for v in (msg.point.x, msg.point.y, msg.point.z))
+        self.server.set_trocar((msg.point.x, msg.point.y, msg.point.z))
 
-    # -- modes ----------------------------------------------------------------------------
     def _on_switch(self, mode: str, response: Trigger.Response) -> Trigger.Response:
-        reason = self._refusal(mode)
-        if reason is not None:
-            response.success, response.message = False, reason
-            self.get_logger().warning(f"switch to {mode} refused: {reason}")
-            return response
-        self._set_mode(mode, "requested")
-        response.success, response.message = True, f"mode {mode}"
+        reason = self.server.request_mode(mode)
+        response.success = reason is None
+        response.message = f"mode {mode}" if reason is None else reason
         return response
 
-    def _refusal(self, mode: str) -> str | None:
-        if mode != "operative":
-            return None
-        if not self.trocar_registered:
-            return "no trocar registered (call trajectory_generator's register_trocar first)"
-        watchdog = self.params["watchdog_cycles"]
-        dead = [n for n in TORQUE_INPUTS if not self.stats[n].alive(watchdog)]
-        if dead:
-            return f"command streams not alive: {dead}"
-        bad = [n for n in TORQUE_INPUTS if self.stats[n].answered and self.stats[n].quality == "UNACCEPTABLE"]
-        if bad:
-            return f"communication quality UNACCEPTABLE on {bad}"
-        near = self.robot.near_joint_limit()
-        return f"joint limit: {near}" if near else None
-
-    def _set_mode(self, mode: str, why: str) -> None:
-        self.robot.set_mode(mode)
-        self.get_logger().info(f"mode {mode} ({why})")
-        self._publish_mode()
-
-    def _enter_hold(self, reason: str) -> None:
-        if self.robot.mode != "hold":
-            self.watchdog_trips += 1
-            self.hold_reason = reason
-            self.get_logger().error(f"entering hold: {reason}")
-            self._set_mode("hold", reason)
-
-    def _publish_mode(self) -> None:
-        msg = String(data=self.robot.mode)
+    def _publish_mode(self, mode: str, _why: str) -> None:
+        msg = String(data=mode)
         if self.lockstep:  # the next state goes out only once every subscriber holds the new mode
             publish_delivered(self, self.pub_mode, msg, self.params["lockstep_timeout"])
         else:  # the realtime loop never blocks
             self.pub_mode.publish(msg)
 
     # -- cycles ---------------------------------------------------------------------------
-    @property
-    def _current_stamp(self) -> int:
-        return self.cycle * self.period_ns
+    def _ready(self) -> bool:
+        return self.schedule.ready(self.server.streams, self.server.stamp_ns, self.server.watchdog_cycles)
 
-    def _inputs_complete(self) -> bool:
-        watchdog = self.params["watchdog_cycles"]
-        for name in self.required:
-            stats = self.stats[name]
-            awaited = not self._started or stats.alive(watchdog)
-            if awaited and stats.last_stamp_ns != self._current_stamp:
-                return False
-        return True
+    def _maybe_step(self) -> None:
+        if self.lockstep and self._ready():
+            self._advance()
 
     def _lockstep_watch(self) -> None:
         """Wall-clock timer: start-up republishing, free running without inputs, the lockstep timeout."""
-        waited = time.perf_counter() - self._published_wall
-        if not self._started:
-            if waited > 0.2:  # late joiners: repeat state 0 until every required input answered it
-                self._publish_state()
+        action = self.schedule.on_watch(time.perf_counter() - self._published_wall)
+        if action == "republish":  # late joiners: repeat state 0 until every required input answered it
+            self._publish_state()
+        if not self.schedule.started:
             return
-        if waited > self.params["lockstep_timeout"]:
+        if action == "timeout":
             self._advance()
-        # Nothing to wait for (no inputs required or alive): run cycles in slices of ~5 ms wall
+        # Nothing to wait for (no inputs required or alive): run cycles in slices of wall time
         # so that services and parameters are still served in between.
-        deadline = time.perf_counter() + 0.005
-        while self._inputs_complete() and time.perf_counter() < deadline and not self._stopping:
+        deadline = time.perf_counter() + FREE_RUN_SLICE_S
+        while self._ready() and time.perf_counter() < deadline and not self._stopping:
             self._advance()
 
     def _realtime_tick(self) -> None:
         self._advance()
 
     def _advance(self) -> None:
-        """Account for the inputs of cycle k, apply Eq. 8 (or the mode's law), step, publish k+1."""
-        self._started = True
-        stamp = self._current_stamp
-        for name in INPUTS:
-            stats = self.stats[name]
-            if stats.last_stamp_ns is None and name not in self.required:
-                continue  # never connected and not required: not a stream of this run
-            stats.record_cycle(stats.last_stamp_ns == stamp)
-        self._watchdog()
-        tau, saturated = self.robot.control(
-            self.commands["task_torque"], self.commands["nullspace_torque"], self.external_estimate
-        )
-        self.saturated_cycles += saturated
-        wrenches = [self.wrench] if self.wrench is not None else []
-        self.robot.step(tau, wrenches, self.period_ns * 1e-9)
-        self.external_estimate = self.robot.external_torque_estimate()
-        self.cycle += 1
+        self.schedule.stepped()
+        self.server.advance(self.required)
         self._publish_state()
         max_time = self.params["max_sim_time"]
-        if max_time > 0.0 and self._current_stamp >= max_time * 1e9:
+        if max_time > 0.0 and self.server.stamp_ns >= max_time * 1e9:
             self.get_logger().info(f"max_sim_time {max_time} s reached")
             self._stopping = True
-            request_stop(self)
-
-    def _watchdog(self) -> None:
-        if self.robot.mode != "operative":
-            return
-        limit = self.params["watchdog_cycles"]
-        for name in TORQUE_INPUTS:
-            if self.stats[name].consecutive_missed >= limit:
-                self._enter_hold(f"{name} silent for {self.stats[name].consecutive_missed} cycles")
-                return
-        near = self.robot.near_joint_limit()
-        if near:
-            self._enter_hold(f"joint limit protection: {near}")
+            self.request_stop()
 
     def _publish_state(self) -> None:
-        """Publish state k. Messages are reused (building rclpy messages costs ~15 us each);
-        joint states and the external torque go first: they start the controllers' cycle.
-        Republishing state k (start-up) sends the same messages: measuring again would draw
-        sensor noise a timing-dependent number of times and break lockstep reproducibility."""
-        if self._measured_cycle != self.cycle:
-            self._fill_state_messages()
-            self._measured_cycle = self.cycle
+        """Publish state k (joint states and external torque first: they start the controllers' cycle)."""
+        self._fill_state_messages()
         self._published_wall = time.perf_counter()
         self.pub_joints.publish(self._msg_joints)
         self.pub_external.publish(self._msg_external)
         self.pub_pose.publish(self._msg_pose)
         self.pub_clock.publish(self._msg_clock)
-        ns = self._current_stamp
+        ns = self.server.stamp_ns
         if self._last_diagnostics_ns < 0 or ns - self._last_diagnostics_ns >= self.params["diagnostics_period"] * 1e9:
             self._last_diagnostics_ns = ns
-            self._publish_diagnostics(ns_stamp(ns))
+            self._publish_diagnostics(ns)
 
     def _fill_state_messages(self) -> None:
-        ns = self._current_stamp
-        sec, nanosec = divmod(ns, 1_000_000_000)
-        m = self.robot.measure(self.external_estimate)
+        sec, nanosec = divmod(self.server.stamp_ns, 1_000_000_000)
+        m = self.server.measurement()
         joints, external, pose, clock = self._msg_joints, self._msg_external, self._msg_pose, self._msg_clock
         for header in (joints.header, external.header, pose.header):
             header.stamp.sec, header.stamp.nanosec = sec, nanosec
@@ -460,63 +315,15 @@ class RobotDriver(Node):
         external.effort = m.external_torque.tolist()
         position, orientation = pose.pose.position, pose.pose.orientation
         position.x, position.y, position.z = m.tip_position.tolist()
-        orientation.x, orientation.y, orientation.z, orientation.w = pin.Quaternion(m.tip_rotation).coeffs().tolist()
+        orientation.x, orientation.y, orientation.z, orientation.w = matrix_quaternion(m.tip_rotation)
 
-    def _publish_diagnostics(self, stamp) -> None:
-        array = DiagnosticArray()
-        array.header.stamp = stamp
-        levels = {
-            "PERFECT": DiagnosticStatus.OK,
-            "OK": DiagnosticStatus.OK,
-            "BAD": DiagnosticStatus.WARN,
-            "UNACCEPTABLE": DiagnosticStatus.ERROR,
-        }
-        for name, stats in self.stats.items():
-            if stats.total_cycles == 0:
-                continue
-            p50, p99 = stats.latency_percentiles()
-            status = DiagnosticStatus(
-                name=f"robot_driver: {name}",
-                hardware_id="lwr4plus_sim",
-                level=levels[stats.quality],
-                message=stats.quality,
-            )
-            status.values = [
-                KeyValue(key=k, value=v)
-                for k, v in (
-                    ("answer_rate", f"{stats.answer_rate:.4f}"),
-                    ("latency_p50_us", f"{p50 * 1e6:.1f}"),
-                    ("latency_p99_us", f"{p99 * 1e6:.1f}"),
-                    ("run_latency_p50_us", f"{stats.run_percentile(50) * 1e6:.0f}"),
-                    ("run_latency_p99_us", f"{stats.run_percentile(99) * 1e6:.0f}"),
-                    ("missed_cycles", str(stats.total_missed)),
-                    ("consecutive_missed", str(stats.consecutive_missed)),
-                    ("cycles", str(stats.total_cycles)),
-                    ("invalid_commands", str(stats.invalid)),
-                    ("quality", stats.quality),
-                )
-            ]
-            array.status.append(status)
-        robot = DiagnosticStatus(
-            name="robot_driver: robot",
-            hardware_id="lwr4plus_sim",
-            level=DiagnosticStatus.WARN if self.robot.mode == "hold" else DiagnosticStatus.OK,
-            message=self.robot.mode,
-        )
-        robot.values = [
-            KeyValue(key=k, value=v)
-            for k, v in (
-                ("mode", self.robot.mode),
-                ("cycle", str(self.cycle)),
-                ("sim_time", f"{self._current_stamp * 1e-9:.3f}"),
-                ("synchronization", self.params["synchronization"]),
-                ("watchdog_trips", str(self.watchdog_trips)),
-                ("hold_reason", self.hold_reason),
-                ("saturated_cycles", str(self.saturated_cycles)),
-            )
+    def _publish_diagnostics(self, ns: int) -> None:
+        name = self.get_name()
+        statuses = [
+            diagnostic_status(f"{name}: {r.name}", r.level, r.message, io.HARDWARE_ID, r.values)
+            for r in self.server.reports(self.params["synchronization"])
         ]
-        array.status.append(robot)
-        self.pub_diagnostics.publish(array)
+        self.pub_diagnostics.publish(diagnostic_array(ns_stamp(ns), statuses))
 
 
 def main(args: list[str] | None = None) -> int:

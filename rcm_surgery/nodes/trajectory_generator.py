@@ -1,12 +1,12 @@
 """trajectory_generator: tool-tip setpoints (Eq. 1-4) with the tool through the trocar (Eq. 5-6).
 
-Follows /surgical_task/path (nav_msgs/Path, one quintic segment per waypoint) and
-/surgical_task/target (PointStamped, preempts the path, re-planned from the current
+Follows surgical_task/path (nav_msgs/Path, one quintic segment per waypoint) and
+surgical_task/target (PointStamped, preempts the path, re-planned from the current
 setpoint); both take effect at their header stamp (sim time) if it lies in the future,
 which keeps lockstep runs reproducible, and only in operative mode. Publishes
-/lwr/desired_pose and /lwr/desired_twist stamped with the state they answer. Service
+lwr/desired_pose and lwr/desired_twist stamped with the state they answer. Service
 ~/register_trocar (Trigger) stores P_t from the current tool tip (manual mode only) and
-latches it on /trocar. Unusable targets are refused with a logged reason.
+latches it on trocar. Unusable targets are refused with a logged reason.
 """
 
 from __future__ import annotations
@@ -17,27 +17,19 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
 from nav_msgs.msg import Path
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from rcm_surgery.core.robot_model import RobotModel, RobotState
-from rcm_surgery.core.trajectory import TrajectoryGenerator, TrajectoryLimits
-from rcm_surgery.nodes.common import (
-    BASE_FRAME,
-    CYCLE_QOS,
-    LATCHED_QOS,
-    ParameterSpec,
-    ValidatedParameters,
-    spin_nodes,
-    stamp_ns,
-)
-from rcm_surgery.nodes.messages import all_finite, fill_pose, joint_arrays
+from rcm_surgery.core.trajectory import ORIENTATION_REFERENCES, TrajectoryGenerator, TrajectoryLimits
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.interfaces import BASE_FRAME
+from rcm_surgery.ros.messages import all_finite, fill_pose, joint_arrays, path_points, stamp_ns
+from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
 
-
-def _orientation_reference(value: str, _: dict) -> str | None:
-    return None if value in ("desired", "actual") else "orientation_reference must be 'desired' or 'actual'"
+DEFAULTS = TrajectoryLimits()
 
 
 def _insertion_order(value: float, current: dict) -> str | None:
@@ -49,7 +41,7 @@ def _insertion_order(value: float, current: dict) -> str | None:
 PARAMETERS = (
     ParameterSpec(
         "max_velocity",
-        [0.3, 0.3, 0.3],
+        DEFAULTS.max_velocity.tolist(),
         "per-axis Cartesian velocity limit (m/s); paper 0.3",
         low=1e-4,
         high=2.0,
@@ -57,37 +49,48 @@ PARAMETERS = (
     ),
     ParameterSpec(
         "max_acceleration",
-        [0.3, 0.3, 0.3],
+        DEFAULTS.max_acceleration.tolist(),
         "per-axis Cartesian acceleration limit (m/s^2); paper 0.3",
         low=1e-4,
         high=10.0,
         length=3,
     ),
     ParameterSpec(
-        "min_insertion", 0.01, "targets closer to the trocar are refused (m)", low=0.0, high=0.5, check=_insertion_order
+        "min_insertion",
+        DEFAULTS.min_insertion,
+        "targets closer to the trocar are refused (m)",
+        low=0.0,
+        high=0.5,
+        check=_insertion_order,
     ),
     ParameterSpec(
         "max_insertion",
-        0.15,
+        DEFAULTS.max_insertion,
         "targets deeper below the trocar are refused (m)",
         low=0.0,
         high=1.0,
         check=_insertion_order,
     ),
     ParameterSpec(
-        "max_tilt", 1.0472, "max angle between target direction and registered tool axis (rad)", low=0.0, high=math.pi
+        "max_tilt",
+        DEFAULTS.max_tilt,
+        "max angle between target direction and registered tool axis (rad)",
+        low=0.0,
+        high=math.pi,
     ),
-    ParameterSpec("shaft_margin", 0.05, "shaft length kept between trocar and flange (m)", low=0.0, high=0.5),
+    ParameterSpec(
+        "shaft_margin", DEFAULTS.shaft_margin, "shaft length kept between trocar and flange (m)", low=0.0, high=0.5
+    ),
     ParameterSpec(
         "orientation_reference",
         "desired",
         "R of Eq. 6: previous desired rotation (keeps the roll about the shaft) or the actual one (paper's wording)",
-        check=_orientation_reference,
+        check=one_of(ORIENTATION_REFERENCES),
     ),
 )
 
 
-class TrajectoryGeneratorNode(Node):
+class TrajectoryGeneratorNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("trajectory_generator", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
@@ -103,16 +106,16 @@ class TrajectoryGeneratorNode(Node):
         self.desired.header.frame_id = BASE_FRAME
         self.twist = TwistStamped()
         self.twist.header.frame_id = BASE_FRAME
-        self.pub_pose = self.create_publisher(PoseStamped, "/lwr/desired_pose", CYCLE_QOS)
-        self.pub_twist = self.create_publisher(TwistStamped, "/lwr/desired_twist", CYCLE_QOS)
-        self.pub_trocar = self.create_publisher(PointStamped, "/trocar", LATCHED_QOS)
+        self.pub_pose = io.publisher(self, io.DESIRED_POSE)
+        self.pub_twist = io.publisher(self, io.DESIRED_TWIST)
+        self.pub_trocar = io.publisher(self, io.TROCAR)
         # Created before the state subscription: a single-threaded executor serves ready
         # subscriptions in creation order, so a mode or path queued with state k+1 applies at k+1.
-        self.create_subscription(String, "/lwr/mode", self._on_mode, LATCHED_QOS)
-        self.create_subscription(Path, "/surgical_task/path", self._on_path, LATCHED_QOS)
-        self.create_subscription(PointStamped, "/surgical_task/target", self._on_target, CYCLE_QOS)
-        self.create_subscription(JointState, "/lwr/joint_states", self._on_state, CYCLE_QOS)
-        self.create_service(Trigger, "~/register_trocar", self._on_register)
+        io.subscription(self, io.MODE, self._on_mode)
+        io.subscription(self, io.TASK_PATH, self._on_path)
+        io.subscription(self, io.TASK_TARGET, self._on_target)
+        io.subscription(self, io.JOINT_STATES, self._on_state)
+        self.create_service(Trigger, io.REGISTER_TROCAR, self._on_register)
 
     def _limits(self) -> TrajectoryLimits:
         p = self.params
@@ -141,7 +144,7 @@ class TrajectoryGeneratorNode(Node):
     def _on_path(self, msg: Path) -> None:
         if not self._frame_ok(msg.header.frame_id, "path"):
             return
-        points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses])
+        points = path_points(msg)
         if len(points) == 0 or not all_finite(points.ravel().tolist()):
             self.get_logger().error("path refused: empty or not finite")
             return

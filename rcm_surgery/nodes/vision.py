@@ -1,25 +1,24 @@
 """vision: the ROS vision node of paper Sec. 4.2 / Fig. 6: ArUco board -> task path in the base frame.
 
-Detects the marker board in /camera/image_raw (cv2.aruco, subpixel corners), estimates its pose
+Detects the marker board in camera/image_raw (cv2.aruco, subpixel corners), estimates its pose
 (matchImagePoints + solvePnP), gates it (reprojection error, number of markers), expresses it
 in the robot base with the calibration's T_base_camera (parameter ``calibration``, the file
 the calibrator wrote) and, for the current ``task`` of the tasks file, publishes the task path
-on /surgical_task/path (nav_msgs/Path in lwr_base_link, transient local, header.stamp =
+on surgical_task/path (nav_msgs/Path in lwr_base_link, transient local, header.stamp =
 ``task_start``): once the board pose is stable (``stable_count`` consistent estimates), again
 when the board moves, and whenever task / repetitions / task_start change (at once if the
 board is currently seen and stable, else as soon as it is). A path never comes from an
 estimate the gate refused; while the board is hidden the last path stays and /diagnostics
 ("vision: board") says why.
 
-Also publishes /vision/board_pose (the board in the base frame, stamp of the image) and
-/vision/feedback (the camera image with P_t from /trocar, the desired path in green and the
-tool-tip trail from /lwr/tool_pose in blue, like Fig. 7 bottom; drawn only while someone
+Also publishes vision/board_pose (the board in the base frame, stamp of the image) and
+vision/feedback (the camera image with P_t from trocar, the desired path in green and the
+tool-tip trail from lwr/tool_pose in blue, like Fig. 7 bottom; drawn only while someone
 subscribes). It never reads the simulator's true board pose and never gates the control loop.
 """
 
 from __future__ import annotations
 
-import array
 import math
 import time
 from collections import deque
@@ -27,42 +26,31 @@ from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
-from nav_msgs.msg import Path
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
+from rcm_surgery.core.camera_model import CameraModel
 from rcm_surgery.core.task_paths import task_path
-from rcm_surgery.nodes.common import (
-    BASE_FRAME,
-    LATCHED_QOS,
-    ParameterSpec,
-    ValidatedParameters,
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.interfaces import BASE_FRAME
+from rcm_surgery.ros.messages import (
+    diagnostic_array,
+    diagnostic_status,
+    fill_pose,
+    image_message,
+    image_pixels,
     ns_stamp,
-    publish_delivered,
-    spin_nodes,
+    path_message,
     stamp_ns,
 )
-from rcm_surgery.nodes.messages import fill_pose, path_message
-from rcm_surgery.sim.experiment import task_specs as load_tasks
+from rcm_surgery.ros.parameters import BOARD_PARAMETERS, ParameterSpec, ValidatedParameters, board_from_parameters
+from rcm_surgery.ros.process import ProcessNode, publish_delivered, spin_nodes
+from rcm_surgery.scenario.experiment import task_specs as load_tasks
 from rcm_surgery.vision.calibration import Calibration, load_calibration
-from rcm_surgery.vision.camera_model import CameraModel
-from rcm_surgery.vision.detection import BoardDetector, BoardSpec, BoardTracker, Gate
+from rcm_surgery.vision.detection import BoardDetector, BoardTracker, Gate
 from rcm_surgery.vision.overlay import draw_feedback
 
-# Images: reliable (large messages are fragmented), newest only, and transient local: a late
-# subscriber still gets the last frame (while lockstep holds the simulation no new one comes).
-IMAGE_QOS = QoSProfile(
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-STREAM_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 TRACKER_PARAMETERS = {"stable_count", "consistency_distance", "consistency_angle", "move_distance", "move_angle"}
-DICTIONARIES = ("DICT_4X4_50", "DICT_4X4_100", "DICT_5X5_50", "DICT_5X5_100", "DICT_6X6_50", "DICT_6X6_250")
 
 
 def _task_name(value: str, current: dict) -> str | None:
@@ -83,29 +71,6 @@ def _calibration_file(value: str, _: dict) -> str | None:
     except (ValueError, KeyError) as exc:
         return f"calibration: {exc}"
     return None
-
-
-def _dictionary(value: str, _: dict) -> str | None:
-    return None if value in DICTIONARIES else f"board_dictionary must be one of {list(DICTIONARIES)}"
-
-
-BOARD_PARAMETERS = (
-    ParameterSpec(
-        "board_dictionary", "DICT_4X4_50", "ArUco dictionary of the board", check=_dictionary, read_only=True
-    ),
-    ParameterSpec(
-        "board_markers", [5, 7], "markers along board x (columns), y (rows)", low=1, high=50, length=2, read_only=True
-    ),
-    ParameterSpec("marker_length", 0.03, "marker side (m)", low=0.001, high=1.0, read_only=True),
-    ParameterSpec("marker_separation", 0.006, "gap between markers (m)", low=0.0, high=1.0, read_only=True),
-)
-
-
-def board_from_parameters(params: ValidatedParameters) -> BoardSpec:
-    """The board described by BOARD_PARAMETERS."""
-    return BoardSpec(
-        params["board_dictionary"], tuple(params["board_markers"]), params["marker_length"], params["marker_separation"]
-    )
 
 
 PARAMETERS = (
@@ -143,7 +108,7 @@ def _position(msg: PoseStamped) -> np.ndarray:
     return np.array([p.x, p.y, p.z])
 
 
-class VisionNode(Node):
+class VisionNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vision", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
@@ -168,15 +133,15 @@ class VisionNode(Node):
         self.sim_time_ns = -1  # latest stamp seen (tool pose, images)
         self.timing = {"frames": 0, "detect": 0.0, "pose": 0.0, "overlay": 0.0}
 
-        self.pub_path = self.create_publisher(Path, "/surgical_task/path", LATCHED_QOS)
-        self.pub_board = self.create_publisher(PoseStamped, "/vision/board_pose", 10)
-        self.pub_feedback = self.create_publisher(Image, "/vision/feedback", IMAGE_QOS)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(CameraInfo, "/camera/camera_info", self._on_info, IMAGE_QOS)
-        self.create_subscription(Image, "/camera/image_raw", self._on_image, IMAGE_QOS)
-        self.create_subscription(PoseStamped, "/lwr/tool_pose", lambda m: self._on_trail("actual", m), STREAM_QOS)
-        self.create_subscription(PoseStamped, "/lwr/desired_pose", lambda m: self._on_trail("desired", m), STREAM_QOS)
-        self.create_subscription(PointStamped, "/trocar", self._on_trocar, LATCHED_QOS)
+        self.pub_path = io.publisher(self, io.TASK_PATH)
+        self.pub_board = io.publisher(self, io.BOARD_POSE)
+        self.pub_feedback = io.publisher(self, io.FEEDBACK_IMAGE)
+        self.pub_diagnostics = io.publisher(self, io.DIAGNOSTICS)
+        io.subscription(self, io.CAMERA_INFO, self._on_info)
+        io.subscription(self, io.CAMERA_IMAGE, self._on_image)
+        io.subscription(self, io.TOOL_POSE, lambda m: self._on_trail("actual", m), io.TRAIL_QOS)
+        io.subscription(self, io.DESIRED_POSE, lambda m: self._on_trail("desired", m), io.TRAIL_QOS)
+        io.subscription(self, io.TROCAR, self._on_trocar)
         calibration = p["calibration"] or "none (no path until one is set)"
         self.get_logger().info(f"board {self.board.markers} {self.board.dictionary}, calibration {calibration}")
 
@@ -250,18 +215,15 @@ class VisionNode(Node):
 
     def _on_image(self, msg: Image) -> None:
         if self.detector is None or self.camera is None:
-            self._diagnose(msg, DiagnosticStatus.WARN, "no camera_info received yet", None)
+            self._diagnose(msg, "warn", "no camera_info received yet", None)
             return
-        if msg.encoding not in ("rgb8", "bgr8", "mono8") or msg.width != self.camera.width:
-            self._diagnose(
-                msg, DiagnosticStatus.ERROR, f"unsupported image {msg.encoding} {msg.width}x{msg.height}", None
-            )
+        try:
+            if msg.width != self.camera.width:
+                raise ValueError(f"width {msg.width} differs from camera_info's {self.camera.width}")
+            pixels = image_pixels(msg)
+        except ValueError as exc:
+            self._diagnose(msg, "error", f"unsupported image {msg.encoding} {msg.width}x{msg.height}: {exc}", None)
             return
-        channels = 1 if msg.encoding == "mono8" else 3
-        pixels = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)[:, : msg.width * channels]
-        pixels = pixels.reshape(msg.height, msg.width, channels) if channels == 3 else pixels
-        if msg.encoding == "bgr8":
-            pixels = pixels[:, :, ::-1]
         self.sim_time_ns = max(self.sim_time_ns, stamp_ns(msg.header.stamp))
         detection = self.detector.detect(pixels)
         self.timing["frames"] += 1
@@ -282,21 +244,23 @@ class VisionNode(Node):
                 if moved:
                     self.get_logger().info("board moved: updating the task path")
             self._publish_path_if_ready()
-            level = DiagnosticStatus.OK
+            level = "ok"
             message = (
                 "board tracked" if self.tracker.run_length >= self.tracker.stable_count else "board not yet stable"
             )
         else:
             self.board_visible = False
             self.tracker.reset()
-            level = DiagnosticStatus.WARN
+            level = "warn"
             message = reason
             if reason != self.last_reason:
                 self.get_logger().warning(f"board estimate rejected: {reason}; keeping the last path")
         self.last_reason = reason or ""
         self._diagnose(msg, level, message, detection)
         if self.params["publish_feedback"] and self.pub_feedback.get_subscription_count() > 0:
-            self._publish_feedback(msg, pixels if channels == 3 else np.repeat(pixels[:, :, None], 3, axis=2), message)
+            self._publish_feedback(
+                msg, pixels if pixels.ndim == 3 else np.repeat(pixels[:, :, None], 3, axis=2), message
+            )
 
     # -- outputs ------------------------------------------------------------------------------
     @property
@@ -328,10 +292,7 @@ class VisionNode(Node):
         fill_pose(msg, base_board[:3, 3], base_board[:3, :3])
         self.pub_board.publish(msg)
 
-    def _diagnose(self, image: Image, level: int, message: str, detection) -> None:
-        array_msg = DiagnosticArray()
-        array_msg.header.stamp = image.header.stamp
-        status = DiagnosticStatus(name="vision: board", hardware_id="webcam_sim", level=level, message=message)
+    def _diagnose(self, image: Image, level: str, message: str, detection) -> None:
         values = [
             ("markers", str(detection.markers) if detection is not None else "0"),
             ("min_markers", str(self.params["min_markers"])),
@@ -353,9 +314,8 @@ class VisionNode(Node):
                 ("detect_ms", f"{detection.detect_time * 1e3:.2f}"),
                 ("pose_ms", f"{detection.pose_time * 1e3:.2f}"),
             ]
-        status.values = [KeyValue(key=k, value=v) for k, v in values]
-        array_msg.status.append(status)
-        self.pub_diagnostics.publish(array_msg)
+        status = diagnostic_status(f"{self.get_name()}: board", level, message, io.CAMERA_HARDWARE_ID, values)
+        self.pub_diagnostics.publish(diagnostic_array(image.header.stamp, [status]))
 
     def _publish_feedback(self, image: Image, pixels: np.ndarray, status: str) -> None:
         if self.calibration is None:
@@ -373,14 +333,7 @@ class VisionNode(Node):
             trocar=self.trocar,
             status=f"t = {stamp_ns(image.header.stamp) * 1e-9:.2f} s  {self.params['task'] or 'no task'}  {status}",
         )
-        out = Image(
-            height=overlay.shape[0], width=overlay.shape[1], encoding="rgb8", is_bigendian=0, step=overlay.shape[1] * 3
-        )
-        out.header = image.header
-        data = array.array("B")
-        data.frombytes(overlay.tobytes())
-        out.data = data
-        self.pub_feedback.publish(out)
+        self.pub_feedback.publish(image_message(overlay, image.header.stamp, image.header.frame_id))
         self.timing["overlay"] += time.perf_counter() - start
 
     def close(self) -> None:

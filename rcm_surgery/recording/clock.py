@@ -3,17 +3,6 @@
 from __future__ import annotations
 
 import bisect
-import struct
-
-NS_PER_S = 1_000_000_000
-
-
-def clock_from_cdr(data: bytes) -> int:
-    """The time (ns) in a serialized rosgraph_msgs/Clock (CDR with its 4-byte encapsulation header)."""
-    if len(data) < 12:
-        raise ValueError(f"a serialized rosgraph_msgs/Clock has at least 12 bytes, got {len(data)}")
-    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
-    return sec * NS_PER_S + nanosec
 
 
 class ReceiveClock:

@@ -1,4 +1,4 @@
-"""FRI-like communication bookkeeping (Schreiber et al. 2010; REFERENCE.md section 5), ROS-free.
+"""FRI-like communication bookkeeping (Schreiber et al. 2010; docs/reference.md section 5), ROS-free.
 
 Per command stream: on-time answers, latency (state published -> command received),
 consecutive missed cycles for the watchdog, and the quality level over the last 100
@@ -17,6 +17,8 @@ WINDOW = 100
 HISTOGRAM_BIN_S = 10e-6  # whole-run latency histogram: 10 us bins up to 50 ms
 HISTOGRAM_BINS = 5000
 QUALITY_LEVELS = ((0.99, "PERFECT"), (0.95, "OK"), (0.80, "BAD"))
+# Diagnostic level of each quality (ok / warn / error, as diagnostic_msgs/DiagnosticStatus).
+QUALITY_DIAGNOSTIC_LEVEL = {"PERFECT": "ok", "OK": "ok", "BAD": "warn", "UNACCEPTABLE": "error"}
 
 
 def quality_level(answer_rate: float) -> str:
@@ -79,3 +81,19 @@ class StreamStats:
     def alive(self, watchdog_cycles: int) -> bool:
         """Received within the last ``watchdog_cycles`` cycles."""
         return self.last_stamp_ns is not None and self.consecutive_missed < watchdog_cycles
+
+    def report(self) -> list[tuple[str, str]]:
+        """(key, value) pairs of this stream's statistics for /diagnostics."""
+        p50, p99 = self.latency_percentiles()
+        return [
+            ("answer_rate", f"{self.answer_rate:.4f}"),
+            ("latency_p50_us", f"{p50 * 1e6:.1f}"),
+            ("latency_p99_us", f"{p99 * 1e6:.1f}"),
+            ("run_latency_p50_us", f"{self.run_percentile(50) * 1e6:.0f}"),
+            ("run_latency_p99_us", f"{self.run_percentile(99) * 1e6:.0f}"),
+            ("missed_cycles", str(self.total_missed)),
+            ("consecutive_missed", str(self.consecutive_missed)),
+            ("cycles", str(self.total_cycles)),
+            ("invalid_commands", str(self.invalid)),
+            ("quality", self.quality),
+        ]

@@ -1,4 +1,4 @@
-"""The simulated LWR 4+ behind an FRI-like interface (REFERENCE.md section 5), ROS-free.
+"""The simulated LWR 4+ plant and its controller's torque composition (docs/reference.md section 5), ROS-free.
 
 The robot controller adds its own dynamic compensation (C_hat q_dot + g_hat, from the
 nominal URDF) to the commanded torques, like KUKA's joint-impedance mode with zero
@@ -8,16 +8,14 @@ an external-torque estimate. The plant may differ from the model (realism profil
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from rcm_surgery.core.control_law import control_torque, joint_hold_torque, manual_torque
+from rcm_surgery.core.control_law import control_torque, joint_hold_torque, manual_torque, saturate
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.sim.world import World, build_world
-
-MODES = ("manual", "operative", "hold")
 
 
 @dataclass(frozen=True)
@@ -44,27 +42,30 @@ class Measurement:
     saturated: bool
 
 
+# Defaults of the robot controller's behaviour (the robot_driver parameters of the same names).
+MANUAL_DAMPING = (2.0, 2.0, 1.0, 1.0, 0.5, 0.2, 0.2)  # N m s/rad: hand-guiding feel (assumption)
+HOLD_STIFFNESS = (600.0, 600.0, 300.0, 300.0, 150.0, 60.0, 60.0)  # N m/rad
+HOLD_DAMPING = (40.0, 40.0, 20.0, 20.0, 8.0, 3.0, 3.0)  # N m s/rad
+LIMIT_MARGIN = 0.035  # rad before a position limit where operative mode holds
+
+
 @dataclass
 class DriverSettings:
     """Behaviour of the robot controller (robot_driver parameters)."""
 
     compensate_external_torque: bool = True  # add tau_ext_hat in Eq. 8 (paper: yes)
-    manual_damping: np.ndarray | None = None  # N m s/rad in manual mode (hand-guiding feel)
-    hold_stiffness: np.ndarray | None = None  # N m/rad
-    hold_damping: np.ndarray | None = None  # N m s/rad
-    limit_margin: float = 0.035  # rad before a position limit where the driver holds the robot
-
-    def __post_init__(self) -> None:
-        if self.manual_damping is None:
-            self.manual_damping = np.array([2.0, 2.0, 1.0, 1.0, 0.5, 0.2, 0.2])
-        if self.hold_stiffness is None:
-            self.hold_stiffness = np.array([600.0, 600.0, 300.0, 300.0, 150.0, 60.0, 60.0])
-        if self.hold_damping is None:
-            self.hold_damping = np.array([40.0, 40.0, 20.0, 20.0, 8.0, 3.0, 3.0])
+    manual_damping: np.ndarray = field(default_factory=lambda: np.array(MANUAL_DAMPING))
+    hold_stiffness: np.ndarray = field(default_factory=lambda: np.array(HOLD_STIFFNESS))
+    hold_damping: np.ndarray = field(default_factory=lambda: np.array(HOLD_DAMPING))
+    limit_margin: float = LIMIT_MARGIN
 
 
 class SimulatedLWR:
-    """MuJoCo plant + the robot controller's torque composition, one control cycle at a time."""
+    """MuJoCo plant + the robot controller's torque composition, one control cycle at a time.
+
+    The mode (manual, operative, hold) is owned by ``sim.modes.ModeSupervisor``; ``control``
+    takes it as an argument and ``latch_hold_configuration`` records where a hold holds.
+    """
 
     def __init__(
         self, world: World | None = None, model: RobotModel | None = None, settings: DriverSettings | None = None
@@ -76,7 +77,6 @@ class SimulatedLWR:
         self.settings = settings or DriverSettings()
         self.data = mujoco.MjData(self.world.model)
         self.rng = np.random.default_rng(self.world.profile.seed)
-        self.mode = "manual"
         self.hold_configuration: np.ndarray | None = None
         self._qfrc_external = np.zeros(self.world.model.nv)
         self._last_tau = np.zeros(7)
@@ -109,12 +109,9 @@ class SimulatedLWR:
     def dq(self) -> np.ndarray:
         return self.data.qvel[self.world.dof_index].copy()
 
-    def set_mode(self, mode: str) -> None:
-        if mode not in MODES:
-            raise ValueError(f"unknown mode {mode!r}: expected one of {MODES}")
-        if mode == "hold" or mode != self.mode:
-            self.hold_configuration = self.q
-        self.mode = mode
+    def latch_hold_configuration(self) -> None:
+        """The hold mode holds the configuration of this instant."""
+        self.hold_configuration = self.q
 
     # -- one cycle -------------------------------------------------------------------------
     def _external_joint_torque(self, wrenches: list[AppliedWrench]) -> np.ndarray:
@@ -149,22 +146,21 @@ class SimulatedLWR:
         return estimate + profile.external_torque_bias + self.rng.normal(0.0, 1.0, 7) * profile.torque_noise_std
 
     def control(
-        self, task_torque: np.ndarray, nullspace_torque: np.ndarray, external_estimate: np.ndarray
+        self, mode: str, task_torque: np.ndarray, nullspace_torque: np.ndarray, external_estimate: np.ndarray
     ) -> tuple[np.ndarray, bool]:
-        """tau_c for the current mode (Eq. 8 in operative, C q_dot + g in manual, joint hold)."""
+        """(tau_c, saturated) for ``mode``: Eq. 8 in operative, C q_dot + g in manual, the joint hold in hold."""
         q, dq = self.q, self.dq
         compensation = self.model.coriolis_gravity(q, dq)
-        if self.mode == "operative":
+        if mode == "operative":
             tau_ext = external_estimate if self.settings.compensate_external_torque else np.zeros(7)
             return control_torque(task_torque, nullspace_torque, compensation, tau_ext, self.torque_limit)
-        if self.mode == "manual":
+        if mode == "manual":
             tau = manual_torque(compensation, dq, self.settings.manual_damping)
         else:
             tau = joint_hold_torque(
                 q, dq, self.hold_configuration, self.settings.hold_stiffness, self.settings.hold_damping, compensation
             )
-        clipped = np.clip(tau, -self.torque_limit, self.torque_limit)
-        return clipped, bool(np.any(clipped != tau))
+        return saturate(tau, self.torque_limit)
 
     def step(self, tau: np.ndarray, wrenches: list[AppliedWrench], duration: float) -> None:
         """Apply joint torque ``tau`` and ``wrenches`` (held constant) for ``duration`` s of physics."""

@@ -7,16 +7,15 @@ experiments; the operator's hand is an applied wrench). Joint torques enter thro
 
 from __future__ import annotations
 
-import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from rcm_surgery.core.robot_model import ARMATURE_TAG, TOOL_TIP_FRAME, robot_description
+from rcm_surgery.description import TOOL_TIP_FRAME, armature_values, robot_description
+from rcm_surgery.scenario.board import BoardGeometry
+from rcm_surgery.scenario.scene import BOARD_THICKNESS, Scene, load_scene
 from rcm_surgery.sim.profile import RealismProfile, load_profile
-from rcm_surgery.sim.scene import BOARD_THICKNESS, BoardGeometry, Scene, load_scene
 
 PHYSICS_STEP = 0.001  # s
 CAMERA_NAME = "webcam"
@@ -69,7 +68,7 @@ def _robot_spec(urdf_text: str, profile: RealismProfile) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_string(urdf_text)
     spec.compiler.fusestatic = False  # keep tool_link and tool_tip as bodies (frames)
     spec.compiler.discardvisual = False  # URDF import would drop the non-colliding geoms
-    armature = {e.get("joint"): float(e.get("value")) for e in ET.fromstring(urdf_text).findall(ARMATURE_TAG)}
+    armature = armature_values(urdf_text)
     for index, joint in enumerate(spec.joints):
         joint.armature = armature.get(joint.name, 0.0)
         joint.frictionloss = float(profile.coulomb_friction[index])
@@ -91,7 +90,7 @@ def _add_scene(spec: mujoco.MjSpec, scene: Scene) -> None:
     width, height = scene.camera_resolution
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
-    spec.visual.quality.shadowsize = 0  # shadows off: 1280x720 renders in ~12 ms (REFERENCE.md section 8)
+    spec.visual.quality.shadowsize = 0  # shadows off: 1280x720 renders in ~12 ms (docs/reference.md section 8)
     spec.visual.quality.offsamples = 0
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
@@ -182,11 +181,3 @@ def build_world(
         tool_tip_body=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, TOOL_TIP_FRAME),
         camera=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_NAME),
     )
-
-
-def camera_intrinsics(world: World) -> np.ndarray:
-    """3x3 pinhole matrix of the world camera for its resolution (square pixels, centred)."""
-    width, height = world.scene.camera_resolution
-    fovy = math.radians(float(world.model.cam_fovy[world.camera]))
-    focal = 0.5 * height / math.tan(0.5 * fovy)
-    return np.array([[focal, 0.0, width / 2.0], [0.0, focal, height / 2.0], [0.0, 0.0, 1.0]])

@@ -11,28 +11,25 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
-import rcm_surgery.nodes  # noqa: F401  (defaults ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
-from rcm_surgery.nodes.common import CYCLE_QOS, EVENTS_QOS, LATCHED_QOS, spin_nodes, stamp_ns
+from rcm_surgery.ros import interfaces as io
+from rcm_surgery.ros.cdr import decode_clock
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
 
 
-class Progress(Node):
+class Progress(ProcessNode):
     def __init__(self, period: float, timeout: float, **kwargs: Any) -> None:
         super().__init__("rcm_progress", **kwargs)
         self.sim_time, self.mode, self.phase, self.ended = 0.0, "?", "starting", False
         self.started = time.monotonic()
         self.timeout = timeout
-        self.exit_code = 0
-        self.create_subscription(Clock, "/clock", self._on_clock, CYCLE_QOS)
-        self.create_subscription(String, "/lwr/mode", lambda m: setattr(self, "mode", m.data), LATCHED_QOS)
-        self.create_subscription(DiagnosticArray, "/experiment/events", self._on_event, EVENTS_QOS)
+        io.subscription(self, io.CLOCK, self._on_clock, raw=True)  # 500 Hz: no message objects
+        io.subscription(self, io.MODE, lambda m: setattr(self, "mode", m.data))
+        io.subscription(self, io.EXPERIMENT_EVENTS, self._on_event)
         self.create_timer(period, self._print)
 
-    def _on_clock(self, msg: Clock) -> None:
-        self.sim_time = stamp_ns(msg.clock) * 1e-9
+    def _on_clock(self, data: bytes) -> None:
+        self.sim_time = decode_clock(data) * 1e-9
 
     def _on_event(self, msg: DiagnosticArray) -> None:
         status = msg.status[0]
@@ -41,15 +38,14 @@ class Progress(Node):
         if status.message == "end":
             self.ended = True
             self._print()
-            self.stop_event.set()
+            self.request_stop()
 
     def _print(self) -> None:
         wall = time.monotonic() - self.started
         print(f"[{wall:6.1f} s wall] sim {self.sim_time:7.2f} s | mode {self.mode:9s} | {self.phase}", flush=True)
         if not self.ended and wall > self.timeout:
             print("rcm-progress: timeout", file=sys.stderr)
-            self.exit_code = 1
-            self.stop_event.set()
+            self.request_stop(exit_code=1)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,35 +14,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from rcm_surgery.scenario.board import BoardSpec
 from rcm_surgery.vision.calibration import transform_difference
-
-
-@dataclass(frozen=True)
-class BoardSpec:
-    """The physical board: cv2.aruco.GridBoard(markers, marker_length, marker_separation, dictionary)."""
-
-    dictionary: str = "DICT_4X4_50"
-    markers: tuple[int, int] = (5, 7)  # columns (board x), rows (board y)
-    marker_length: float = 0.03  # m
-    marker_separation: float = 0.006  # m
-
-    @property
-    def size(self) -> tuple[float, float]:
-        cols, rows = self.markers
-        pitch = self.marker_length + self.marker_separation
-        return (cols * pitch - self.marker_separation, rows * pitch - self.marker_separation)
-
-    @property
-    def count(self) -> int:
-        return self.markers[0] * self.markers[1]
-
-    def as_dict(self) -> dict:
-        return {
-            "dictionary": self.dictionary,
-            "markers": list(self.markers),
-            "marker_length": self.marker_length,
-            "marker_separation": self.marker_separation,
-        }
 
 
 @dataclass

@@ -7,9 +7,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from rcm_surgery.core.camera_model import CameraModel
 from rcm_surgery.core.task_paths import to_frame
 from rcm_surgery.vision.calibration import invert
-from rcm_surgery.vision.camera_model import CameraModel
 
 GREEN = (0, 255, 0)  # RGB
 BLUE = (0, 0, 255)

@@ -1,4 +1,4 @@
-"""The simulated operating room's ground truth (config/scene.yaml): board, incision, camera."""
+"""The simulated operating room's ground truth (config/scene.yaml): table, patient, incision, board, camera."""
 
 from __future__ import annotations
 
@@ -8,20 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rcm_surgery.config import load_yaml
-from rcm_surgery.vision.detection import BoardSpec
-
-
-@dataclass(frozen=True)
-class BoardGeometry(BoardSpec):
-    """The ArUco grid board as printed on the table: BoardSpec plus its texture resolution."""
-
-    pixels_per_marker: int = 120
-
-    @property
-    def texture_size(self) -> tuple[int, int]:
-        """(width, height) in pixels of the generated board image."""
-        scale = self.pixels_per_marker / self.marker_length
-        return tuple(round(extent * scale) for extent in self.size)
+from rcm_surgery.scenario.board import BoardGeometry
 
 
 @dataclass(frozen=True)
@@ -54,8 +41,31 @@ def board_transform(origin_xy: list[float], yaw: float, surface_z: float) -> np.
 BOARD_THICKNESS = 0.002  # m, the board's plate on the table
 
 
+def incision_point(data: dict) -> np.ndarray | None:
+    """``patient.incision`` of a scene mapping (m), None when the scene has none.
+
+    Raises ValueError unless it is 3 finite numbers. The analysis needs only this point of a
+    run's scene, so it reads it with this function rather than the whole scene.
+    """
+    patient = data.get("patient") if isinstance(data, dict) else None
+    incision = patient.get("incision") if isinstance(patient, dict) else None
+    if incision is None:
+        return None
+    try:
+        point = np.asarray(incision, dtype=float)
+    except (TypeError, ValueError):
+        point = np.full(1, np.nan)
+    if point.shape != (3,) or not np.all(np.isfinite(point)):
+        raise ValueError(f"patient.incision must be 3 finite numbers, got {incision!r}")
+    return point
+
+
 def load_scene(name: str = "scene.yaml") -> Scene:
+    """The scene of a file in config/ (default scene.yaml) or at a path."""
     data = load_yaml(name)
+    incision = incision_point(data)
+    if incision is None:
+        raise ValueError(f"scene {name}: patient.incision is missing")
     table, patient, board, camera = data["table"], data["patient"], data["board"], data["camera"]
     geometry = BoardGeometry(
         dictionary=board["dictionary"],
@@ -71,7 +81,7 @@ def load_scene(name: str = "scene.yaml") -> Scene:
         table_size=np.array(table["size"], dtype=float),
         patient_center=np.array(patient["center"], dtype=float),
         patient_size=np.array(patient["size"], dtype=float),
-        incision=np.array(patient["incision"], dtype=float),
+        incision=incision,
         board=geometry,
         board_pose=board_transform(board["origin"], float(board["yaw"]), top + BOARD_THICKNESS),
         camera_position=np.array(camera["position"], dtype=float),

@@ -1,37 +1,21 @@
-"""Cycle inputs: which messages a controller computes cycle k from (DESIGN.md section 6).
+"""Cycle inputs: which messages a controller computes cycle k from (docs/architecture.md, "Timing").
 
 ``exact`` (lockstep): cycle k runs when every input stamped k has arrived, so results do not
 depend on timing. ``latest`` (realtime, like an FRI client): cycle k runs when the state
-stamped k arrives, with the most recent message of every other input; this takes the
-trajectory generator's hop out of the state-to-command path.
+stamped k arrives, with the most recent message of every other input.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from rcm_surgery.nodes.common import ParameterSpec, stamp_ns
+from rcm_surgery.ros.parameters import SYNCHRONIZATION
 
 MAX_PENDING = 64  # cycles kept waiting for a partner message
-SYNCHRONIZATION = ("exact", "latest")
-
-
-def _synchronization(value: str, _: dict) -> str | None:
-    return None if value in SYNCHRONIZATION else f"input_synchronization must be one of {list(SYNCHRONIZATION)}"
-
-
-INPUT_SYNCHRONIZATION = ParameterSpec(
-    "input_synchronization",
-    "exact",
-    "exact: cycle k from inputs stamped k (lockstep); latest: the state stamped k with the latest other inputs "
-    "(realtime)",
-    check=_synchronization,
-    read_only=True,
-)
 
 
 class StampPairing:
-    """Calls ``on_complete(*messages)`` once per state stamp; ``slots[0]`` is the state."""
+    """Calls ``on_complete(*items)`` once per state stamp; ``slots[0]`` is the state."""
 
     def __init__(self, slots: Sequence[str], on_complete: Callable[..., None], mode: str = "exact") -> None:
         if mode not in SYNCHRONIZATION:
@@ -43,17 +27,17 @@ class StampPairing:
         self.latest: dict[str, object] = {}
         self.last_done = -1
 
-    def add(self, slot: str, msg) -> None:
+    def add(self, slot: str, stamp: int, item: object) -> None:
+        """An input ``item`` stamped ``stamp`` (ns) arrived in ``slot``."""
         if self.mode == "latest":
-            self.latest[slot] = msg
+            self.latest[slot] = item
             if slot == self.slots[0] and len(self.latest) == len(self.slots):
                 self.on_complete(*(self.latest[s] for s in self.slots))
             return
-        stamp = stamp_ns(msg.header.stamp)
         if stamp < self.last_done:
             return  # an old cycle's straggler
         entry = self.pending.setdefault(stamp, {})
-        entry[slot] = msg
+        entry[slot] = item
         if len(entry) == len(self.slots):
             del self.pending[stamp]
             self.last_done = stamp

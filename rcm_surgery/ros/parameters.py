@@ -1,55 +1,28 @@
-"""Shared node plumbing: process entry point, QoS, stamps, parameter declaration and validation."""
+"""Declared, validated node parameters: one ``ParameterSpec`` per parameter is its single source
+(default, range, unit and description); YAML files only override (docs/architecture.md).
+
+A rejected set-parameters request returns the reason and changes nothing; accepted values reach
+the node's ``on_change`` and take effect from its next cycle.
+"""
 
 from __future__ import annotations
 
 import array
 import math
-import signal
-import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import rclpy
-from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
-# Every cycle's data: reliable so that lockstep never loses a cycle.
-CYCLE_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-# Latched data (/trocar, /surgical_task/path, /lwr/mode): late joiners get the last value.
-LATCHED_QOS = QoSProfile(
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-# Event streams (/experiment/events): transient local with history, so a late recorder gets them all.
-EVENTS_QOS = QoSProfile(
-    depth=200,
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-BASE_FRAME = "lwr_base_link"
+from rcm_surgery.scenario.board import BoardSpec
+
+Check = Callable[[Any, dict[str, Any]], "str | None"]
 
 
-def stamp_ns(stamp: Time) -> int:
-    """Nanoseconds of a builtin_interfaces/Time."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def ns_stamp(ns: int) -> Time:
-    """builtin_interfaces/Time of nanoseconds."""
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-# -- parameters -------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ParameterSpec:
     """A declared parameter: default, description, optional range and validator.
@@ -63,9 +36,28 @@ class ParameterSpec:
     description: str
     low: float | None = None
     high: float | None = None
-    check: Callable[[Any, dict[str, Any]], str | None] | None = None
+    check: Check | None = None
     read_only: bool = False
     length: int | None = None  # required number of values of an array parameter
+
+
+def one_of(options: Sequence[str]) -> Check:
+    """A check accepting only ``options``."""
+
+    def check(value: Any, _: dict[str, Any]) -> str | None:
+        return None if value in options else f"expected one of {list(options)}, got {value!r}"
+
+    return check
+
+
+def subset_of(options: Sequence[str]) -> Check:
+    """A check accepting lists whose items are all among ``options``."""
+
+    def check(value: Any, _: dict[str, Any]) -> str | None:
+        unknown = [v for v in value if v not in options]
+        return f"unknown {unknown}, expected a subset of {list(options)}" if unknown else None
+
+    return check
 
 
 def as_values(value: Any) -> list:
@@ -87,7 +79,10 @@ def validate_value(spec: ParameterSpec, value: Any, current: dict[str, Any]) -> 
             if spec.high is not None and v > spec.high:
                 return f"{spec.name}: {v} is above the maximum {spec.high}"
     if spec.check is not None:
-        return spec.check(value, current)
+        reason = spec.check(value, current)
+        if reason is not None and not reason.startswith(spec.name):
+            reason = f"{spec.name}: {reason}"
+        return reason
     return None
 
 
@@ -98,7 +93,9 @@ class ValidatedParameters:
     values are handed to ``on_change`` (applied by the node on its next cycle).
     """
 
-    def __init__(self, node: Node, specs: Sequence[ParameterSpec], on_change: Callable[[dict[str, Any]], None]):
+    def __init__(
+        self, node: Node, specs: Sequence[ParameterSpec], on_change: Callable[[dict[str, Any]], None] | None = None
+    ):
         self.node = node
         self.specs = {spec.name: spec for spec in specs}
         self.on_change = on_change
@@ -145,7 +142,7 @@ class ValidatedParameters:
                 return SetParametersResult(successful=False, reason=reason)
         changed = {k: v for k, v in proposed.items() if self.values.get(k) != v}
         self.values = proposed
-        if changed:
+        if changed and self.on_change is not None:
             self.on_change(changed)
         return SetParametersResult(successful=True)
 
@@ -153,71 +150,41 @@ class ValidatedParameters:
         return self.values[name]
 
 
-# -- processes --------------------------------------------------------------------------------
-def publish_delivered(node: Node, publisher, msg, timeout_s: float = 1.0) -> bool:
-    """Publish ``msg`` and block until every matched (reliable) subscriber has acknowledged it.
-
-    A lockstep barrier for asynchronous inputs (mode changes, task paths): once acknowledged,
-    the message is queued at each subscriber before the next state is published, so it takes
-    effect at the same cycle in every run. False (and a warning) after ``timeout_s`` wall s.
-    For history depth 1 (latched topics) only: Fast DDS acknowledges a deeper history on its
-    next periodic heartbeat (up to 3 s, measured).
-    """
-    publisher.publish(msg)
-    delivered = publisher.wait_for_all_acked(Duration(nanoseconds=round(timeout_s * 1e9)))
-    if not delivered:
-        node.get_logger().warning(f"{publisher.topic_name}: not acknowledged by every subscriber in {timeout_s} s")
-    return delivered
+def declare_string_list(node: Node, name: str, description: str) -> list[str]:
+    """A read-only string-array parameter; unset or [] is the empty list (rclpy cannot type an empty list)."""
+    descriptor = ParameterDescriptor(description=description, read_only=True)
+    value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
+    return list(value or [])
 
 
-def request_stop(node: Node) -> None:
-    """Ask spin_nodes to end the process (it gives every node a ``stop_event``)."""
-    stop = getattr(node, "stop_event", None)
-    if stop is not None:
-        stop.set()
+# -- specs shared by several nodes ---------------------------------------------------------------
+DICTIONARIES = ("DICT_4X4_50", "DICT_4X4_100", "DICT_5X5_50", "DICT_5X5_100", "DICT_6X6_50", "DICT_6X6_250")
+
+BOARD_PARAMETERS = (
+    ParameterSpec(
+        "board_dictionary", "DICT_4X4_50", "ArUco dictionary of the board", check=one_of(DICTIONARIES), read_only=True
+    ),
+    ParameterSpec(
+        "board_markers", [5, 7], "markers along board x (columns), y (rows)", low=1, high=50, length=2, read_only=True
+    ),
+    ParameterSpec("marker_length", 0.03, "marker side (m)", low=0.001, high=1.0, read_only=True),
+    ParameterSpec("marker_separation", 0.006, "gap between markers (m)", low=0.0, high=1.0, read_only=True),
+)
 
 
-def make_executor(kind: str = "events") -> rclpy.executors.Executor:
-    """EventsExecutor (default: p99 round trip < 1 ms at 1 kHz, REFERENCE.md section 8) or single-threaded."""
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    if kind == "single":
-        return rclpy.executors.SingleThreadedExecutor()
-    raise ValueError(f"unknown executor {kind!r}: use 'events' or 'single'")
+def board_from_parameters(params: ValidatedParameters) -> BoardSpec:
+    """The board described by BOARD_PARAMETERS."""
+    return BoardSpec(
+        params["board_dictionary"], tuple(params["board_markers"]), params["marker_length"], params["marker_separation"]
+    )
 
 
-def spin_nodes(
-    factories: Sequence[Callable[[], Node]], args: Sequence[str] | None = None, executor: str = "events"
-) -> int:
-    """Run nodes in this process on one executor until SIGINT/SIGTERM or until a node asks to stop.
-
-    rclpy's own signal handling is replaced: the EventsExecutor does not return on
-    shutdown by itself, so the loop spins in slices and checks a stop flag.
-    """
-    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    nodes: list[Node] = []
-    status = 0
-    try:
-        nodes = [factory() for factory in factories]
-        spinner = make_executor(executor)
-        for node in nodes:
-            node.stop_event = stop  # nodes may end the process (e.g. the operator at the end of a run)
-            spinner.add_node(node)
-        while not stop.is_set():
-            spinner.spin_once(timeout_sec=0.1)
-        status = max((getattr(node, "exit_code", 0) for node in nodes), default=0)
-    finally:
-        for node in nodes:
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if rclpy.ok():
-            rclpy.shutdown()
-    return status
+SYNCHRONIZATION = ("exact", "latest")
+INPUT_SYNCHRONIZATION = ParameterSpec(
+    "input_synchronization",
+    "exact",
+    "exact: cycle k from inputs stamped k (lockstep); latest: the state stamped k with the latest other inputs "
+    "(realtime)",
+    check=one_of(SYNCHRONIZATION),
+    read_only=True,
+)

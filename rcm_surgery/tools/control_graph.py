@@ -3,8 +3,9 @@
     control_graph [--nodes robot_driver,trajectory_generator,...] --ros-args --params-file ...
 
 The same node classes as the separate executables; running them together removes the
-inter-process DDS hops from the control cycle (DESIGN.md section 2). Default: the driver,
-the three controllers and the operator. Give each node's parameter file with --params-file.
+inter-process DDS hops from the control cycle (docs/architecture.md, "Composition"). Default:
+the driver, the three controllers and the operator. Give each node's parameter file with
+--params-file.
 """
 
 from __future__ import annotations
@@ -13,12 +14,10 @@ import argparse
 import sys
 from collections.abc import Callable
 
-from rclpy.node import Node
-
-from rcm_surgery.nodes.common import spin_nodes
+from rcm_surgery.ros.process import ProcessNode, spin_nodes
 
 
-def _factories() -> dict[str, Callable[[], Node]]:
+def _factories() -> dict[str, Callable[[], ProcessNode]]:
     from rcm_surgery.nodes.impedance_controller import ImpedanceControllerNode
     from rcm_surgery.nodes.minimal_controller import MinimalController
     from rcm_surgery.nodes.nullspace_controller import NullspaceControllerNode

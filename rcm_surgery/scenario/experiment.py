@@ -1,4 +1,5 @@
-"""Experiment files (config/experiments/*.yaml): what the simulated operator does and when.
+"""Experiment and task files (config/experiments/*.yaml, config/tasks.yaml): what the simulated
+operator does and when. Read by the operator, the experiment runner and the analysis alike.
 
 A run: hand-guide the tool tip to the incision (manual mode), register the trocar, switch
 to operative, then a timeline of actions at times relative to the operative switch:
@@ -128,33 +129,3 @@ def load_experiment(name: str) -> Experiment:
         tasks=tasks,
         intervals=intervals,
     )
-
-
-def push_profile(elapsed: float, duration: float, ramp: float) -> float:
-    """0..1 force envelope: linear ramps up and down of ``ramp`` s around a plateau."""
-    if elapsed < 0.0 or elapsed > duration:
-        return 0.0
-    if ramp <= 0.0:
-        return 1.0
-    return min(1.0, elapsed / ramp, (duration - elapsed) / ramp)
-
-
-class GuidingHand:
-    """The operator's hand on the tool tip: PI spring-damper to the goal, saturated at max_force."""
-
-    def __init__(self, hand: HandGuiding, period: float) -> None:
-        self.hand = hand
-        self.period = period
-        self.integral = np.zeros(3)
-
-    def force(self, tip: np.ndarray, tip_velocity: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Force (N, base frame): K e + K_i int(e) - D v, the integral clamped (anti-windup)."""
-        hand = self.hand
-        error = goal - tip
-        self.integral = self.integral + error * (hand.integral * self.period)
-        size = float(np.linalg.norm(self.integral))
-        if size > hand.max_force:
-            self.integral *= hand.max_force / size
-        force = hand.stiffness * error + self.integral - hand.damping * tip_velocity
-        norm = float(np.linalg.norm(force))
-        return force if norm <= hand.max_force else force * (hand.max_force / norm)

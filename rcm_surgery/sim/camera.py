@@ -1,6 +1,6 @@
 """The simulated webcam: renders its own copy of the MuJoCo world, headless (MUJOCO_GL=egl), ROS-free.
 
-Its intrinsics: ``rcm_surgery.vision.camera_model`` (principal point ((w - 1) / 2, (h - 1) / 2)).
+Its intrinsics: ``rcm_surgery.core.camera_model`` (principal point ((w - 1) / 2, (h - 1) / 2)).
 
 Test hook: an opaque occluder placed over the board in this copy of the world (``third``: a
 plate over about a third of the markers; ``full``: the whole board), rendered like any
@@ -16,8 +16,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless; must precede the first im
 import mujoco
 import numpy as np
 
+from rcm_surgery.core.camera_model import CameraModel, camera_model
 from rcm_surgery.sim.world import World
-from rcm_surgery.vision.camera_model import CameraModel, camera_model
 
 OCCLUDERS = ("none", "third", "full")
 OCCLUDER_RGBA = (0.35, 0.3, 0.25, 1.0)
