@@ -8,3 +8,4 @@ camera:
     occluder: none             # test hook: none | third | full (opaque plate over the board)
     frame_id: webcam_optical   # REP-104 optical frame
     diagnostics_period: 1.0    # sim s
+    niceness: 10                   # nice value of the process: rendering yields the CPU to the control processes

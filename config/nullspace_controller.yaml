@@ -16,3 +16,6 @@ nullspace_controller:
     # beyond a working limit (a 20 N push against k_psi = 150 N/rad: ~0.13 rad), so that a push
     # past psi_max_f does not reach a joint limit where the feasible range is narrow.
     feasible_margin: 0.25
+    # sim s between computations of the feasible swivel range (0 = every cycle): it moves with the
+    # wrist pose, slowly, and costs as much as the rest of the cycle (bounded by a test).
+    feasible_period: 0.02

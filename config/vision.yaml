@@ -24,3 +24,4 @@ vision:
     publish_feedback: true
     trail_period: 0.01             # sim s between trail points
     trail_length: 3000
+    niceness: 10                   # nice value of the process: detection yields the CPU to the control processes

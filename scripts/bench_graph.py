@@ -6,7 +6,8 @@ Configurations (each run until the operator ends the run; ``--only`` picks some)
 - ``lockstep_separate`` / ``lockstep_composed``: the control graph (driver, trajectory
   generator, both controllers, operator) on experiment2_operator_short: simulated seconds per
   wall second and every process's CPU time per control cycle (CPU seconds / cycles).
-- ``lockstep_vision``: experiment2_short (realistic profile) with camera, vision and recorder.
+- ``lockstep_vision`` / ``lockstep_vision_composed``: experiment2_short (realistic profile) with camera,
+  vision and recorder, the control graph in separate processes / composed in one.
 - ``realtime_500hz_vision``: the same in realtime at 500 Hz, separate processes: missed-cycle
   fraction per stream, state-to-command latency p50 / p99 (the driver's histogram).
 - ``realtime_1khz_composed``: the control graph composed in realtime at 1 kHz.
@@ -33,6 +34,7 @@ CONFIGURATIONS = {
     "lockstep_separate": GraphSpec(),
     "lockstep_composed": GraphSpec(composed=True),
     "lockstep_vision": GraphSpec(**VISION),
+    "lockstep_vision_composed": GraphSpec(composed=True, **VISION),
     "realtime_500hz_vision": GraphSpec(synchronization="realtime", **VISION),
     "realtime_1khz_composed": GraphSpec(synchronization="realtime", rate_hz=1000.0, composed=True),
 }

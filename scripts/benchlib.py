@@ -17,6 +17,7 @@ import json
 import os
 import platform
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -27,6 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# SIGTERM (a timeout, a CI runner) ends a benchmark through its clean-up: every process it started is stopped.
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
 WORKTREES = ROOT / ".bench" / "worktrees"
 CONTROL_NODES = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller", "operator")
 STREAMS = ("task_torque", "nullspace_torque", "operator_wrench")
@@ -277,7 +280,7 @@ def run_graph(
     finally:
         for _, popen, _ in started:
             if popen.poll() is None:
-                popen.send_signal(2)
+                popen.send_signal(signal.SIGINT)
         for _, popen, _ in started:
             try:
                 popen.wait(timeout=10)
@@ -357,7 +360,7 @@ def calibrate(tree: SourceTree, domain: int, timeout: float = 300.0) -> Path:
     finally:
         for popen in started:
             if popen.poll() is None:
-                popen.send_signal(2)
+                popen.send_signal(signal.SIGINT)
             try:
                 popen.wait(timeout=10)
             except subprocess.TimeoutExpired:

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from rcm_surgery.core.metrics import rcm_error
 from rcm_surgery.ros.interfaces import EVENTS_QOS, LATCHED_QOS
 from rcm_surgery.ros.messages import stamp_ns
-from ros_helpers import ROOT, Probe, node_command, processes, ros_env
+from ros_helpers import ROOT, SPEED_FACTOR, Probe, node_command, processes, ros_env
 
 GRAPH = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller", "operator")
 
@@ -164,7 +164,7 @@ def run_graph(
     operator_index = 0 if composed else GRAPH.index("operator")
     try:
         with processes(graph_commands(profile, experiment, composed, calibration), ros_env(domain), log_dir) as procs:
-            deadline = time.monotonic() + timeout
+            deadline = time.monotonic() + timeout * SPEED_FACTOR
             while procs[operator_index].poll() is None and time.monotonic() < deadline:
                 probe.spin(0.05)
                 if during is not None:

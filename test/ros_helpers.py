@@ -7,11 +7,25 @@ import signal
 import subprocess
 import sys
 import time
+import timeit
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# The wall-clock limits of the tests were set on a machine where `python -m timeit "sum(range(1000))"`
+# takes 12 us (2026-12-16); a slower machine (up to 5-7x, docs/reference.md section 9) gets them
+# scaled by its measured factor, so that a test fails for what it checks, not for the machine's speed.
+REFERENCE_LOOP_US = 12.0
+
+
+def _reference_loop_us() -> float:
+    timer = timeit.Timer("sum(range(1000))")
+    loops, _ = timer.autorange()
+    return min(timer.repeat(5, loops)) / loops * 1e6
+
+
+SPEED_FACTOR = max(1.0, _reference_loop_us() / REFERENCE_LOOP_US)
 _DOMAIN_BASE = 20 + (os.getpid() % 50) * 4  # distinct per pytest process, within 0..232
 
 
@@ -74,6 +88,7 @@ def node_command(executable: str, *ros_args: str) -> list[str]:
 def wait_for(
     condition: Callable[[], bool], timeout: float, spin: Callable[[], None] | None = None, what: str = "condition"
 ) -> None:
+    timeout *= SPEED_FACTOR
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if spin is not None:

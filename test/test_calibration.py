@@ -19,6 +19,7 @@ from rcm_surgery.vision.calibration import (
     rigid_registration,
     transform_difference,
 )
+from ros_helpers import SPEED_FACTOR
 from vision_support import calibration_run
 
 
@@ -210,7 +211,7 @@ def test_calibrator_fails_with_a_clear_reason(tmp_path, camera_args, calibrator_
         ),
     ]
     with processes(commands, ros_env(new_domain()), tmp_path) as procs:
-        returncode = procs[2].wait(timeout=90)
+        returncode = procs[2].wait(timeout=90 * SPEED_FACTOR)
     log = (tmp_path / "proc2_calibrator.log").read_text()
     assert returncode == 1, log
     assert expected in log, log

@@ -16,7 +16,7 @@ from rcm_surgery.sim.fri_server import FriServer
 from rcm_surgery.sim.initial_pose import initial_configuration
 from rcm_surgery.sim.lwr import SimulatedLWR
 from rcm_surgery.sim.modes import ModeSupervisor
-from rcm_surgery.sim.scheduling import REPUBLISH_S, LockstepSchedule
+from rcm_surgery.sim.scheduling import REPUBLISH_S, LockstepSchedule, RealtimeSchedule
 from rcm_surgery.sim.world import build_world
 
 PERIOD_NS = 2_000_000
@@ -56,7 +56,7 @@ def test_operative_is_refused_until_trocar_and_both_streams(model):
 
 
 def test_invalid_commands_are_rejected_counted_and_hold_an_operative_robot(model):
-    server, modes = _server(model)
+    server, _ = _server(model)
     server.set_trocar([-0.455, 0.372, 0.159])
     _answer(server)
     assert server.request_mode("operative") is None
@@ -150,22 +150,51 @@ def test_mode_supervisor_refuses_unknown_modes_and_counts_faults():
 
 
 def test_lockstep_schedule_waits_for_required_inputs_then_not_for_dead_ones():
-    streams = {n: StreamStats(n) for n in ("task_torque", "nullspace_torque", "operator_wrench")}
+    answered = {"task_torque": False, "nullspace_torque": False}
+    alive = {"task_torque": True, "nullspace_torque": True}
     schedule = LockstepSchedule(("task_torque", "nullspace_torque"), timeout_s=2.0)
-    assert not schedule.ready(streams, 0, 10)
+
+    def ready() -> bool:
+        return schedule.ready(answered.__getitem__, alive.__getitem__)
+
+    assert not ready()
     assert schedule.on_watch(REPUBLISH_S / 2) is None and schedule.on_watch(REPUBLISH_S * 1.5) == "republish"
-    streams["task_torque"].last_stamp_ns = 0
-    assert not schedule.ready(streams, 0, 10)
-    streams["nullspace_torque"].last_stamp_ns = 0
-    assert schedule.ready(streams, 0, 10)
+    answered["task_torque"] = True
+    assert not ready()
+    alive["nullspace_torque"] = False
+    assert not ready(), "before the start every required input is awaited, alive or not"
+    answered["nullspace_torque"] = True
+    assert ready()
     schedule.stepped()
     assert schedule.on_watch(1.0) is None and schedule.on_watch(2.5) == "timeout"
-    streams["task_torque"].last_stamp_ns = PERIOD_NS
-    assert not schedule.ready(streams, PERIOD_NS, 10)  # the null-space answer to k+1 is awaited
-    for _ in range(10):
-        streams["nullspace_torque"].record_cycle(False)
-    assert schedule.ready(streams, PERIOD_NS, 10)  # ... until the stream is dead
+    answered["nullspace_torque"] = False
+    assert ready()  # after the start, a dead stream is not awaited
+    alive["nullspace_torque"] = True
+    assert not ready()  # ... a live one is
     assert LockstepSchedule((), 2.0).started  # nothing to wait for: free running from the start
+
+
+def test_server_keeps_inputs_for_their_cycle_and_applies_late_ones_as_the_latest(model):
+    server, _ = _server(model)
+    k = server.stamp_ns
+    server.apply_wrench(k + PERIOD_NS, "lwr_link_4", (2.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # one cycle ahead
+    assert not server.answered("operator_wrench")
+    server.apply_wrench(k, "lwr_link_4", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert server.answered("operator_wrench")
+    server.advance(("operator_wrench",))
+    assert server.wrench.force[0] == 1.0 and server.answered("operator_wrench")  # k + 1's is waiting
+    server.advance(("operator_wrench",))
+    assert server.wrench.force[0] == 2.0 and server.streams["operator_wrench"].total_missed == 0
+    server.advance(("operator_wrench",))  # nothing for this cycle: the last wrench stays, counted missed
+    assert server.wrench.force[0] == 2.0 and server.streams["operator_wrench"].total_missed == 1
+    late = server.stamp_ns - PERIOD_NS
+    server.apply_wrench(late, "lwr_link_4", (3.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # late, but the newest
+    assert server.wrench.force[0] == 3.0
+    server.apply_wrench(late - PERIOD_NS, "lwr_link_4", (4.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # older: ignored
+    assert server.wrench.force[0] == 3.0 and server.streams["operator_wrench"].late == 1
+    for offset in range(1, 20):  # a flood of future stamps is bounded
+        server.apply_wrench(server.stamp_ns + offset * PERIOD_NS, "lwr_link_4", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert len(server._inbox["operator_wrench"]) <= 8
 
 
 def test_stream_statistics_quality_and_report():
@@ -196,3 +225,18 @@ def test_initial_configuration_from_joints_or_the_tool_pose(model):
         initial_configuration(model, [0.0], START_TIP, START_RPY, 0.0, [1, 0, 1])
     with pytest.raises(ValueError, match="unreachable"):
         initial_configuration(model, [0.0], [3.0, 0.0, 0.0], START_RPY, 0.0, [1, -1, 1])
+
+
+def test_realtime_schedule_keeps_the_wall_clock_and_counts_overruns():
+    schedule = RealtimeSchedule(0.002)
+    schedule.start(100.0)
+    assert schedule.next_deadline() == pytest.approx(100.002)
+    assert schedule.due(100.0015) == 0
+    assert schedule.due(100.0021) == 1
+    schedule.stepped(1)
+    assert schedule.due(100.0095) == 3  # the loop was late: three periods are due at once
+    schedule.stepped(3)
+    assert schedule.overruns == 2 and schedule.steps == 4
+    assert schedule.sim_lag(100.0095) == pytest.approx(0.0015)  # < one period: sim time keeps the wall clock
+    with pytest.raises(ValueError, match="positive"):
+        RealtimeSchedule(0.0)

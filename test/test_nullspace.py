@@ -12,6 +12,7 @@ from rcm_surgery.core.nullspace import (
     swivel_virtual_force,
 )
 from rcm_surgery.core.swivel import swivel_force_vector, swivel_jacobian, swivel_state
+from rcm_surgery.core.swivel_compliance import SwivelComplianceController, SwivelComplianceParameters
 
 
 def _inverse_mass(robot, q):
@@ -94,7 +95,6 @@ def test_secondary_task_subtracts_external_torque(robot):
 
 
 def test_controller_applies_eq14_only_when_compliance_is_enabled(robot):
-    from rcm_surgery.core.swivel_compliance import SwivelComplianceController, SwivelComplianceParameters
     from rcm_surgery.core.swivel_ik import ArmConfiguration, inverse_kinematics
 
     tip, rotation = np.array([-0.46, 0.38, 0.11]), pin.rpy.rpyToMatrix(3.0529, -0.1727, 2.5618)
@@ -115,3 +115,62 @@ def test_controller_applies_eq14_only_when_compliance_is_enabled(robot):
     out = controller.step(inside, dq, np.zeros(7))
     assert out.psi_dot == pytest.approx(0.1, rel=1e-6)
     assert out.force == pytest.approx(-5.0, rel=1e-6)
+
+
+def _swept_task(model, amplitude: float, cycles: int):
+    """Joint states along the "S" task through the trocar with the swivel swept +-``amplitude`` rad (IK)."""
+    import math
+
+    from rcm_surgery.core.swivel_ik import ArmConfiguration, inverse_kinematics
+    from rcm_surgery.core.task_paths import task_path
+    from rcm_surgery.core.trajectory import TrajectoryGenerator
+    from rcm_surgery.scenario.experiment import task_specs
+    from rcm_surgery.scenario.scene import load_scene
+    from rcm_surgery.sim.initial_pose import initial_configuration
+
+    scene = load_scene()
+    q0 = initial_configuration(model, [0.0], [-0.4502, 0.3633, 0.2081], [3.0529, -0.1727, 2.5618], 0.0, [1, -1, 1])
+    config = ArmConfiguration.of(q0)
+    rotation = model.compute(q0, dynamics=False).tip_rotation
+    at_trocar = model.compute(inverse_kinematics(model, scene.incision, rotation, 0.0, config), dynamics=False)
+    generator = TrajectoryGenerator(model)
+    generator.register_trocar(at_trocar)
+    generator.track(at_trocar, 0.0)
+    generator.set_path(task_path(task_specs()["s"], 2, scene.board_pose), 0.0, at_trocar)
+    previous, states = at_trocar.q, []
+    for k in range(cycles):
+        t = k * 0.002
+        desired = generator.step(None, t)
+        psi = amplitude * math.sin(2.0 * math.pi * 0.25 * t)
+        q = inverse_kinematics(model, desired.position, desired.rotation, psi, config)
+        states.append((t, q, (q - previous) / 0.002))
+        previous = q
+    return states
+
+
+@pytest.mark.parametrize("limit", [0.6, 2.0])
+def test_feasible_range_every_20_ms_stays_close_to_every_cycle(robot, limit):
+    """The feasible range computed every feasible_period (20 ms) instead of every cycle: with the
+    experiments' working limits (+-0.6 rad) nothing changes; with +-2 rad, clamped into the feasible
+    interval in every cycle of a task with the swivel swept +-1.2 rad, the applied limits lag by
+    < 25 mrad (measured 16.5) and the force and torque are the same."""
+    states = _swept_task(robot, 1.2, 3000)
+
+    def run(period: float):
+        params = SwivelComplianceParameters(
+            swivel_min=-limit, swivel_max=limit, d_psi_free=50.0, feasible_period=period
+        )
+        controller = SwivelComplianceController(robot, params)
+        return [controller.step(q, dq, np.zeros(7), t) for t, q, dq in states]
+
+    every, periodic = run(0.0), run(0.02)
+    clamped = sum(out.limits != (-limit, limit) for out in every)
+    lag = max(max(abs(a.limits[0] - b.limits[0]), abs(a.limits[1] - b.limits[1])) for a, b in zip(every, periodic))
+    force = max(abs(a.force - b.force) for a, b in zip(every, periodic))
+    torque = max(np.abs(a.torque - b.torque).max() for a, b in zip(every, periodic))
+    if limit == 0.6:
+        assert clamped == 0 and lag == 0.0 and torque == 0.0
+    else:
+        assert clamped == len(every), "the feasible interval must clamp the working limits throughout"
+        assert 0.0 < lag < 0.025, f"working limits lag by {lag:.4f} rad"
+        assert force < 1e-9 and torque < 1e-9, (force, torque)

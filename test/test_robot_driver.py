@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -225,3 +226,58 @@ def _stream_status(diagnostics, name: str, min_cycles: int):
                 values = {kv.key: kv.value for kv in status.values}
                 return values if int(values["cycles"]) >= min_cycles else None
     return None
+
+
+def test_realtime_keeps_the_wall_clock_counts_a_slow_controller_and_holds(domain, tmp_path):
+    """Realtime like FRI: a controller that becomes too slow (25 ms per answer at a 2 ms period) does
+    not slow the simulated robot down: over 10 s, sim time tracks wall time within 1 %; its late
+    answers count as missed cycles, and the watchdog holds the robot."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from rcm_surgery.ros.cdr import decode_clock
+
+    probe = Probe(domain)
+    diagnostics = probe.record(DiagnosticArray, "/diagnostics")
+    modes = probe.record(String, "/lwr/mode", LATCHED_QOS)
+    clock: list[tuple[float, float]] = []  # (wall s when received, sim s)
+    probe.node.create_subscription(
+        Clock,
+        "/clock",
+        lambda data: clock.append((time.monotonic(), decode_clock(data) * 1e-9)),
+        QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+        raw=True,
+    )
+    watchdog = 10
+    commands = [
+        driver("synchronization:=realtime", f"watchdog_cycles:={watchdog}", "diagnostics_period:=0.1"),
+        node_command("minimal_controller", "-p", "newest_only:=true"),
+    ]
+    with processes(commands, ros_env(domain), tmp_path) as procs:
+        probe.spin_until(lambda: _stream_status(diagnostics, "task_torque", min_cycles=500) is not None, 60, "answers")
+        _publish_trocar(probe)  # latched: the driver gets it once both have discovered each other
+        probe.spin_until(
+            lambda: probe.call(Trigger, "/lwr/switch_to_operative").success, 20, "the switch to operative"
+        )
+        probe.spin_until(lambda: modes and modes[-1].data == "operative", 10, "operative")
+        before = _stream_status(diagnostics, "task_torque", min_cycles=0)
+        request = SetParameters.Request(parameters=[Parameter("answer_delay", value=0.025).to_parameter_msg()])
+        assert probe.call(SetParameters, "/minimal_controller/set_parameters", request).results[0].successful
+        slowed = len(clock)
+        probe.spin(10.5)
+        probe.spin_until(lambda: modes[-1].data == "hold", 5, "hold")
+        assert all(p.poll() is None for p in procs), "driver and controller keep running"
+    probe.close()
+    window = clock[slowed:]
+    wall, sim = window[-1][0] - window[0][0], window[-1][1] - window[0][1]
+    assert wall > 9.5
+    assert abs(sim / wall - 1.0) < 0.01, f"sim {sim:.3f} s in {wall:.3f} s of wall time"
+    after = _stream_status(diagnostics, "task_torque", min_cycles=0)
+    cycles = int(after["cycles"]) - int(before["cycles"])
+    missed = int(after["missed_cycles"]) - int(before["missed_cycles"])
+    assert cycles > 4500 and missed > 0.85 * cycles, f"{missed} of {cycles} cycles missed"
+    robot = next(s for s in reversed(diagnostics[-1].status) if s.name == "robot_driver: robot")
+    reason = {kv.key: kv.value for kv in robot.values}["hold_reason"]
+    assert "silent for" in reason, reason

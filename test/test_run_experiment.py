@@ -7,7 +7,7 @@ import os
 import subprocess
 from pathlib import Path
 
-from ros_helpers import ROOT, new_domain
+from ros_helpers import ROOT, SPEED_FACTOR, new_domain
 
 
 def _processes_in_domain(domain: int) -> list[int]:
@@ -34,7 +34,7 @@ def test_short_experiment_runs_records_and_analyses(tmp_path):
         env=env,
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=600 * SPEED_FACTOR,
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     runs = sorted(set((ROOT / "runs").glob("experiment2_short-*")) - before)

@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ros_helpers import ROOT, new_domain, node_command, processes, ros_env
+from ros_helpers import ROOT, SPEED_FACTOR, new_domain, node_command, processes, ros_env
 
 
 @dataclass
@@ -49,7 +49,7 @@ def calibration_run(tmp_path_factory) -> CalibrationRun:
     returncode = None
     with processes(commands, ros_env(domain), folder) as procs:
         try:
-            returncode = procs[2].wait(timeout=170)
+            returncode = procs[2].wait(timeout=170 * SPEED_FACTOR)
         except Exception:
             returncode = None
     log = "\n".join(p.read_text() for p in sorted(folder.glob("proc*.log")))

@@ -1,4 +1,8 @@
-"""Small 3-D helpers for the per-cycle hot path (np.cross and np.linalg.norm cost ~10 us each)."""
+"""Small 3-D helpers for the per-cycle hot path (np.cross and np.linalg.norm cost ~10 us each).
+
+The ``*3`` functions work on plain float triples: in the control cycle, numpy's per-call cost on
+3-vectors exceeds the arithmetic by far.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +23,29 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def norm(v: np.ndarray) -> float:
     """Euclidean norm of a 3-vector."""
     return math.sqrt(float(v @ v))
+
+
+Vec3 = tuple[float, float, float]
+
+
+def sub3(a: Vec3, b: Vec3) -> Vec3:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def dot3(a: Vec3, b: Vec3) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def cross3(a: Vec3, b: Vec3) -> Vec3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def scale3(a: Vec3, s: float) -> Vec3:
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+def norm3(a: Vec3) -> float:
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
 def skew(v: np.ndarray) -> np.ndarray:

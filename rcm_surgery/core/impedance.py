@@ -24,19 +24,21 @@ def pose_error(
 
 
 def cartesian_compliance_torque(
-    jacobian: object, pose_err: object, twist: object, stiffness: object, damping: object
+    jacobian: object, pose_err: object, twist: object, stiffness: object, damping: object, validate: bool = True
 ) -> np.ndarray:
     """Eq. 9-10: tau_T = J^T F_T with F_T = (dP/dX)^T - D_x X_dot = K_x X_e - D_x X_dot.
 
     P(X_e) = 1/2 X_e^T K_x X_e (Eq. 10). ``stiffness`` and ``damping`` are the diagonals of
     K_x (N/m, N m/rad) and D_x (N s/m, N m s/rad); ``twist`` is X_dot = J q_dot = [v; omega].
+    ``validate=False`` in the control cycle, whose inputs were checked where they came in.
     """
-    jacobian = finite_array(jacobian, "jacobian", (6, 7))
-    x_e = finite_array(pose_err, "pose_err", (6,))
-    x_dot = finite_array(twist, "twist", (6,))
-    k = finite_array(stiffness, "stiffness", (6,))
-    d = finite_array(damping, "damping", (6,))
-    return jacobian.T @ (k * x_e - d * x_dot)
+    if validate:
+        jacobian = finite_array(jacobian, "jacobian", (6, 7))
+        pose_err = finite_array(pose_err, "pose_err", (6,))
+        twist = finite_array(twist, "twist", (6,))
+        stiffness = finite_array(stiffness, "stiffness", (6,))
+        damping = finite_array(damping, "damping", (6,))
+    return jacobian.T @ (stiffness * pose_err - damping * twist)
 
 
 class CartesianImpedanceController:
@@ -53,11 +55,17 @@ class CartesianImpedanceController:
         self.stiffness, self.damping = k, d
 
     def step(
-        self, q: object, dq: object, desired_position: object, desired_rotation: object
+        self, q: object, dq: object, desired_position: object, desired_rotation: object, validate: bool = True
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(tau_T, X_e) for the state (q, q_dot) and the desired tool-tip pose."""
-        p_d = finite_array(desired_position, "desired_position", (3,))
-        r_d = rotation_matrix(desired_rotation, "desired_rotation")
-        state = self.model.compute(q, dq, dynamics=False)
-        x_e = pose_error(p_d, r_d, state.tip_position, state.tip_rotation)
-        return cartesian_compliance_torque(state.jacobian, x_e, state.tip_twist, self.stiffness, self.damping), x_e
+        """(tau_T, X_e) for the state (q, q_dot) and the desired tool-tip pose.
+
+        ``validate=False``: the node already checked the inputs (finite state, a unit quaternion)."""
+        if validate:
+            desired_position = finite_array(desired_position, "desired_position", (3,))
+            desired_rotation = rotation_matrix(desired_rotation, "desired_rotation")
+        state = self.model.compute(q, dq, dynamics=False, validate=validate)
+        x_e = pose_error(desired_position, desired_rotation, state.tip_position, state.tip_rotation)
+        torque = cartesian_compliance_torque(
+            state.jacobian, x_e, state.tip_twist, self.stiffness, self.damping, validate=False
+        )
+        return torque, x_e

@@ -42,6 +42,7 @@ class RobotState:
     wrist_jacobian: np.ndarray
     mass_matrix: np.ndarray | None = None
     nonlinear_effects: np.ndarray | None = None  # C(q, q_dot) q_dot + g(q)
+    mass_matrix_inverse: np.ndarray | None = None
 
     @property
     def tool_axis(self) -> np.ndarray:
@@ -67,6 +68,7 @@ class RobotModel:
         self.data = self.model.createData()
         self.tip_frame = self.model.getFrameId(TOOL_TIP_FRAME)
         self.nq = self.model.nq
+        self._zero = np.zeros(self.nq)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -90,9 +92,20 @@ class RobotModel:
         dq = np.zeros(self.nq) if dq is None else finite_array(dq, "dq", (self.nq,))
         return q, dq
 
-    def compute(self, q: object, dq: object | None = None, dynamics: bool = True) -> RobotState:
-        """Forward kinematics, Jacobians and (``dynamics``) M(q) and C(q, q_dot) q_dot + g(q)."""
-        q, dq = self._check(q, dq)
+    def compute(
+        self,
+        q: object,
+        dq: object | None = None,
+        dynamics: bool = True,
+        inverse_inertia: bool = False,
+        validate: bool = True,
+    ) -> RobotState:
+        """Forward kinematics, Jacobians, (``dynamics``) M(q) and C(q, q_dot) q_dot + g(q), (``inverse_inertia``) M^-1.
+
+        ``validate=False``: q and q_dot are known to be 7 finite floats (checked once where they came in).
+        """
+        if validate or dq is None:
+            q, dq = self._check(q, dq)
         model, data = self.model, self.data
         if dynamics:
             pin.computeAllTerms(model, data, q, dq)
@@ -116,6 +129,9 @@ class RobotModel:
         if dynamics:
             state.mass_matrix = symmetric_from_upper(data.M)  # crba fills the upper triangle
             state.nonlinear_effects = data.nle.copy()
+        if inverse_inertia:
+            pin.computeMinverse(model, data, q)
+            state.mass_matrix_inverse = symmetric_from_upper(data.Minv)  # the upper triangle too
         return state
 
     def tip_pose(self, q: object) -> tuple[np.ndarray, np.ndarray]:
@@ -132,10 +148,11 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[index].rotation.copy(order="K")  # keep pinocchio's (Fortran) layout: same rounding
 
-    def coriolis_gravity(self, q: object, dq: object) -> np.ndarray:
+    def coriolis_gravity(self, q: object, dq: object, validate: bool = True) -> np.ndarray:
         """C_hat(q, q_dot) q_dot + g_hat(q), the driver's compensation term of Eq. 8."""
-        q, dq = self._check(q, dq)
-        return pin.rnea(self.model, self.data, q, dq, np.zeros(self.nq)).copy()
+        if validate:
+            q, dq = self._check(q, dq)
+        return pin.rnea(self.model, self.data, q, dq, self._zero).copy()
 
     def flange_from_tip(self, tip_position: np.ndarray, tip_rotation: np.ndarray) -> np.ndarray:
         """Flange position for a tool-tip pose (the tool is a translation along z)."""

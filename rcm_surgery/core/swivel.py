@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rcm_surgery.core.geometry import cross, norm
+from rcm_surgery.core.geometry import cross, cross3, dot3, norm, norm3, scale3, sub3
 
 # |BS x SW| / (|BS||SW|) and |SE x EW| / (|SE||EW|) below this: psi is undefined.
 SINGULAR_SINE = 1e-3
@@ -67,25 +67,29 @@ def swivel_state(
     J_psiW = (e_SW . e_r) / |k_y| e_y^T - (e_SW . p_SE) / (|p_SW| |p_CE|) (e_SW x e_CE)^T.
     Computes the same psi and flag as ``swivel_angle`` and ``swivel_singular`` in one pass.
     """
-    bs = shoulder - base
-    p_se, p_sw, p_ew = elbow - shoulder, wrist - shoulder, wrist - elbow
-    n_bs, n_sw = norm(bs), norm(p_sw)
-    e_sw = p_sw / n_sw
-    e_r = bs / n_bs
-    n_ref, n_arm = cross(bs, p_sw), cross(p_se, p_ew)
-    k_y = cross(p_sw, e_r)
-    n_ky, n_narm = norm(k_y), norm(n_arm)
-    singular = n_ky / n_sw < SINGULAR_SINE or n_narm / (norm(p_se) * norm(p_ew)) < SINGULAR_SINE
-    p_ce = p_se - e_sw * float(e_sw @ p_se)  # = -e_SW x (e_SW x p_SE)
-    radius = norm(p_ce)
+    # Plain float triples: this runs every control cycle (geometry's *3 helpers).
+    s, e, w = shoulder.tolist(), elbow.tolist(), wrist.tolist()
+    bs = sub3(s, base.tolist())
+    p_se, p_sw, p_ew = sub3(e, s), sub3(w, s), sub3(w, e)
+    n_bs, n_sw = norm3(bs), norm3(p_sw)
+    e_sw = scale3(p_sw, 1.0 / n_sw)
+    e_r = scale3(bs, 1.0 / n_bs)
+    n_ref, n_arm = cross3(bs, p_sw), cross3(p_se, p_ew)
+    k_y = cross3(p_sw, e_r)
+    n_ky, n_narm = norm3(k_y), norm3(n_arm)
+    singular = n_ky / n_sw < SINGULAR_SINE or n_narm / (norm3(p_se) * norm3(p_ew)) < SINGULAR_SINE
+    along = dot3(e_sw, p_se)
+    p_ce = sub3(p_se, scale3(e_sw, along))  # = -e_SW x (e_SW x p_SE)
+    radius = norm3(p_ce)
     if radius < 1e-9 or n_ky < 1e-9:
         zero = np.zeros(3)
-        return SwivelState(0.0, True, e_sw, zero, radius, zero, zero)
-    tangent = cross(e_sw, p_ce / radius)
-    j_elbow = tangent / radius
-    j_wrist = float(e_sw @ e_r) / n_ky * (k_y / n_ky) - float(e_sw @ p_se) / (n_sw * radius) * tangent
-    psi = math.atan2(float(e_sw @ cross(n_ref, n_arm)), float(n_ref @ n_arm))  # Eq. 12, atan2 form
-    return SwivelState(psi, singular, e_sw, tangent, radius, j_elbow, j_wrist)
+        return SwivelState(0.0, True, np.array(e_sw), zero, radius, zero, zero)
+    tangent = cross3(e_sw, scale3(p_ce, 1.0 / radius))
+    j_elbow = scale3(tangent, 1.0 / radius)
+    a, b = dot3(e_sw, e_r) / n_ky / n_ky, along / (n_sw * radius)
+    j_wrist = (a * k_y[0] - b * tangent[0], a * k_y[1] - b * tangent[1], a * k_y[2] - b * tangent[2])
+    psi = math.atan2(dot3(e_sw, cross3(n_ref, n_arm)), dot3(n_ref, n_arm))  # Eq. 12, atan2 form
+    return SwivelState(psi, singular, np.array(e_sw), np.array(tangent), radius, np.array(j_elbow), np.array(j_wrist))
 
 
 def swivel_jacobian(state: SwivelState, elbow_jacobian: np.ndarray, wrist_jacobian: np.ndarray) -> np.ndarray:

@@ -137,6 +137,11 @@ class TrajectoryGenerator:
             raise ValueError(reason)
         self.set_path(np.asarray(point, dtype=float)[None, :], t, state)
 
+    def uses_state(self) -> bool:
+        """Whether ``step`` reads the robot state: not while it follows a setpoint with the previous desired
+        rotation as Eq. 6's R (then a cycle is a function of time alone and can be computed ahead)."""
+        return self._setpoint is None or self._rotation is None or self.orientation_reference == "actual"
+
     @property
     def pending_waypoints(self) -> int:
         return len(self._queue) + (self._segment is not None)
@@ -150,8 +155,10 @@ class TrajectoryGenerator:
         self._last_time = t
         return DesiredPose(self._setpoint.copy(), np.zeros(3), self._rotation.copy(), np.zeros(3))
 
-    def step(self, state: RobotState, t: float) -> DesiredPose:
-        """The operative setpoint at time ``t`` (s): position from Eq. 1-4, rotation from Eq. 5-6."""
+    def step(self, state: RobotState | None, t: float) -> DesiredPose:
+        """The operative setpoint at time ``t`` (s): position from Eq. 1-4, rotation from Eq. 5-6.
+
+        ``state`` may be None when ``uses_state()`` is false."""
         if self._setpoint is None:
             return self.track(state, t)
         if self._segment is None and self._queue:
@@ -169,7 +176,7 @@ class TrajectoryGenerator:
                 self._replan(end)
         rotation = self._reference_rotation(state)
         if self.trocar is not None and norm(self._setpoint - self.trocar) > ORIENTATION_MIN_DISTANCE:
-            rotation = desired_tool_rotation(rotation, self._setpoint, self.trocar)
+            rotation = desired_tool_rotation(rotation, self._setpoint, self.trocar, validate=False)
         dt = t - self._last_time if self._last_time is not None else 0.0
         omega = pin.log3(rotation @ self._rotation.T) / dt if dt > 0.0 else np.zeros(3)
         self._rotation, self._last_time = rotation, t

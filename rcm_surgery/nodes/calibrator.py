@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
-from sensor_msgs.msg import CameraInfo, Image, JointState
+from sensor_msgs.msg import CameraInfo, JointState
 from std_msgs.msg import String
 
 from rcm_surgery.core.feasible_swivel import SwivelLimits, pose_swivel_intervals
@@ -37,7 +37,7 @@ from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError
 from rcm_surgery.core.task_paths import to_frame
 from rcm_surgery.ros import interfaces as io
-from rcm_surgery.ros.messages import fill_wrench, image_pixels, joint_arrays, stamp_ns
+from rcm_surgery.ros.messages import fill_wrench, image_view, joint_arrays, stamp_ns, view_pixels
 from rcm_surgery.ros.parameters import BOARD_PARAMETERS, ParameterSpec, ValidatedParameters, board_from_parameters
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
 from rcm_surgery.scenario.experiment import HandGuiding
@@ -122,7 +122,7 @@ class CalibratorNode(ProcessNode):
         io.subscription(self, io.JOINT_STATES, self._on_state)
         io.subscription(self, io.MODE, self._on_mode)
         io.subscription(self, io.CAMERA_INFO, self._on_info)
-        io.subscription(self, io.CAMERA_IMAGE, self._on_image)
+        io.subscription(self, io.CAMERA_IMAGE, self._on_image, raw=True)
         self.create_timer(1.0, self._check_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"calibration: {len(self.board_points)} board points, output {p['output']}; "
@@ -157,7 +157,7 @@ class CalibratorNode(ProcessNode):
         if self.detector is None:
             self.detector = BoardDetector(self.board, matrix, np.array(msg.d, dtype=float) if len(msg.d) else None)
 
-    def _on_image(self, msg: Image) -> None:
+    def _on_image(self, data: bytes) -> None:
         if self.phase != "detect" or self.camera_board is not None:
             return
         if self.images == 0:
@@ -167,8 +167,8 @@ class CalibratorNode(ProcessNode):
             self.last_reason = "no camera_info received"
             return
         try:
-            pixels = image_pixels(msg)
-        except ValueError as exc:
+            pixels = view_pixels(image_view(data))  # raw: the pixels are not copied
+        except ValueError as exc:  # CdrError included
             self.last_reason = str(exc)
             return
         detection = self.detector.detect(pixels)

@@ -18,12 +18,22 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from sensor_msgs.msg import CameraInfo, JointState
+from sensor_msgs.msg import CameraInfo
 
+from rcm_surgery.recording.throttle import RateGate
+from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
-from rcm_surgery.ros.messages import diagnostic_array, diagnostic_status, image_message, stamp_ns
-from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of
+from rcm_surgery.ros.messages import (
+    compressed_image,
+    diagnostic_array,
+    diagnostic_status,
+    finite_values,
+    joint_state_view,
+    ns_stamp,
+)
+from rcm_surgery.ros.parameters import COMPRESSED_PARAMETERS, ParameterSpec, ValidatedParameters, one_of
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
+from rcm_surgery.ros.realtime import NICENESS, lower_priority
 from rcm_surgery.scenario.scene import load_scene
 from rcm_surgery.sim.camera import OCCLUDERS, SceneRenderer
 from rcm_surgery.sim.world import build_world
@@ -40,6 +50,8 @@ def _parameters() -> tuple[ParameterSpec, ...]:
         ),
         ParameterSpec("frame_id", io.CAMERA_FRAME, "optical frame of the images (REP-104)", read_only=True),
         ParameterSpec("diagnostics_period", 1.0, "sim s between /diagnostics messages", low=0.01, high=600.0),
+        *COMPRESSED_PARAMETERS,
+        NICENESS,
     )
 
 
@@ -48,10 +60,11 @@ class CameraNode(ProcessNode):
         super().__init__("camera", **kwargs)
         self.params = ValidatedParameters(self, _parameters(), self._on_parameters)
         p = self.params
+        lower_priority(p["niceness"], self.get_logger())  # rendering never takes the control loop's CPU
         self.world = build_world("ideal")  # kinematics and appearance only
         self.renderer = SceneRenderer(self.world, p["width"], p["height"])
         self.renderer.set_occluder(p["occluder"])
-        self.qpos_names = list(self.world.joint_names)
+        self._decoder = cdr.JointStateDecoder(self.world.joint_names)
         self.frame_index: int | None = None
         self.frames = 0
         self.skipped = 0
@@ -60,10 +73,13 @@ class CameraNode(ProcessNode):
         self._last_diagnostics_ns: int | None = None
         self.info = self._camera_info()
         self.pub_image = io.publisher(self, io.CAMERA_IMAGE)
+        self.pub_compressed = io.publisher(self, io.CAMERA_IMAGE_COMPRESSED)
+        self._compressed_gate = RateGate(p["compressed_rate_hz"])
         self.pub_info = io.publisher(self, io.CAMERA_INFO)
         self.pub_diagnostics = io.publisher(self, io.DIAGNOSTICS)
-        # The newest state only: the camera must never queue up behind the control loop.
-        io.subscription(self, io.JOINT_STATES, self._on_state, io.NEWEST_QOS)
+        # The newest state only: the camera must never queue up behind the control loop. Raw: a
+        # state is decoded only when a frame is due.
+        io.subscription(self, io.JOINT_STATES, self._on_state, io.NEWEST_QOS, raw=True)
         self.get_logger().info(
             f"{p['width']}x{p['height']} at {p['rate_hz']} Hz of sim time, occluder {p['occluder']}, "
             f"fx = {self.renderer.camera.matrix[0, 0]:.2f} px"
@@ -75,6 +91,8 @@ class CameraNode(ProcessNode):
             self.get_logger().info(f"occluder {changed['occluder']}")
         if "rate_hz" in changed:
             self.frame_index = None
+        if "compressed_rate_hz" in changed:
+            self._compressed_gate.rate_hz = changed["compressed_rate_hz"]
 
     def _camera_info(self) -> CameraInfo:
         camera = self.renderer.camera
@@ -87,34 +105,49 @@ class CameraNode(ProcessNode):
         info.p = [k[0, 0], 0.0, k[0, 2], 0.0, 0.0, k[1, 1], k[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0]
         return info
 
-    def _on_state(self, msg: JointState) -> None:
-        stamp = stamp_ns(msg.header.stamp)
+    def _on_state(self, data: bytes) -> None:
+        try:
+            stamp = cdr.stamp_ns(data)
+        except cdr.CdrError as exc:
+            self.get_logger().error(f"joint state ignored: {exc}", throttle_duration_sec=5.0)
+            return
         index = int(stamp * self.params["rate_hz"] // 1_000_000_000)  # frame k is due at k / rate_hz
         if self.frame_index is not None and index <= self.frame_index:
             if index < self.frame_index - 1:  # time went backwards: a new run
                 self.frame_index = None
             return
-        if list(msg.name) != self.qpos_names or len(msg.position) != len(self.qpos_names):
-            self.get_logger().error("joint state ignored: unexpected joint names", throttle_duration_sec=5.0)
-            return
-        if self.pub_image.get_subscription_count() == 0:
+        raw = self.pub_image.get_subscription_count() > 0
+        compressed = self.pub_compressed.get_subscription_count() > 0 and self._compressed_gate.accept(stamp)
+        if not (raw or compressed):
             return  # nobody looks: no rendering (the frame stays due, a late subscriber gets it)
+        try:
+            position = finite_values(joint_state_view(data, self._decoder).position, 7, "joint positions")
+        except ValueError as exc:  # CdrError included
+            self.get_logger().error(f"joint state ignored: {exc}", throttle_duration_sec=5.0)
+            return
         if self.frame_index is not None:
             self.skipped += index - self.frame_index - 1
         self.frame_index = index
         start = time.perf_counter()
-        pixels = self.renderer.render(msg.position)
+        pixels = self.renderer.render(position)
         rendered = time.perf_counter()
-        image = image_message(pixels, msg.header.stamp, self.params["frame_id"])
-        self.info.header.stamp = msg.header.stamp
-        self.pub_image.publish(image)
+        camera, frame, p = self.renderer.camera, self.params["frame_id"], self.params
+        self.info.header.stamp = ns_stamp(stamp)
+        if raw:
+            self.pub_image.publish(
+                cdr.encode_image(stamp, frame, camera.height, camera.width, "rgb8", camera.width * 3, pixels)
+            )
+        if compressed:
+            self.pub_compressed.publish(
+                compressed_image(pixels, self.info.header.stamp, frame, p["compressed_format"], p["jpeg_quality"])
+            )
         self.pub_info.publish(self.info)
         self.frames += 1
         self.render_seconds += rendered - start
         self.publish_seconds += time.perf_counter() - rendered
-        self._diagnostics(stamp, msg)
+        self._diagnostics(stamp)
 
-    def _diagnostics(self, stamp: int, msg: JointState) -> None:
+    def _diagnostics(self, stamp: int) -> None:
         period = self.params["diagnostics_period"] * 1e9
         if self._last_diagnostics_ns is not None and stamp - self._last_diagnostics_ns < period:
             return
@@ -129,7 +162,7 @@ class CameraNode(ProcessNode):
         )
         message = f"{self.frames} frames, {self.skipped} skipped"
         status = diagnostic_status(f"{self.get_name()}: render", "ok", message, io.CAMERA_HARDWARE_ID, values)
-        self.pub_diagnostics.publish(diagnostic_array(msg.header.stamp, [status]))
+        self.pub_diagnostics.publish(diagnostic_array(ns_stamp(stamp), [status]))
 
     def close(self) -> None:
         if self.frames:

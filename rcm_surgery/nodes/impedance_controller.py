@@ -9,19 +9,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from geometry_msgs.msg import PoseStamped
-from sensor_msgs.msg import JointState
-
 from rcm_surgery.core.impedance import PAPER_DAMPING, PAPER_STIFFNESS, CartesianImpedanceController
 from rcm_surgery.core.robot_model import RobotModel
+from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
-from rcm_surgery.ros.messages import joint_arrays, pose_arrays, stamp_ns
+from rcm_surgery.ros.messages import joint_state_view, pose_of, pose_view, state_arrays
 from rcm_surgery.ros.pairing import StampPairing
 from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
 
 PARAMETERS = (
     INPUT_SYNCHRONIZATION,
+    *REALTIME_PARAMETERS,
     ParameterSpec(
         "stiffness",
         list(PAPER_STIFFNESS),
@@ -45,33 +45,39 @@ class ImpedanceControllerNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("impedance_controller", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+        configure_thread(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
         model = RobotModel()
-        self.joint_names = list(model.joint_names)
+        self.joint_names = tuple(model.joint_names)
         self.law = CartesianImpedanceController(model, self.params["stiffness"], self.params["damping"])
         self.pending_gains: dict[str, Any] = {}
-        self.command = JointState(name=self.joint_names)
+        self._decoder = cdr.JointStateDecoder(self.joint_names)
+        self._encode = cdr.JointStateEncoder(self.joint_names).encode
         self.pub = io.publisher(self, io.TASK_TORQUE)
+        # Raw CDR in and out (ros.cdr); paired by stamp, decoded when the cycle runs.
         self.pairing = StampPairing(("state", "desired"), self._cycle, self.params["input_synchronization"])
-        io.subscription(self, io.JOINT_STATES, lambda m: self.pairing.add("state", stamp_ns(m.header.stamp), m))
-        io.subscription(self, io.DESIRED_POSE, lambda m: self.pairing.add("desired", stamp_ns(m.header.stamp), m))
+        io.subscription(
+            self, io.JOINT_STATES, lambda data: self.pairing.add("state", cdr.stamp_ns(data), data), raw=True
+        )
+        io.subscription(
+            self, io.DESIRED_POSE, lambda data: self.pairing.add("desired", cdr.stamp_ns(data), data), raw=True
+        )
 
     def _on_parameters(self, changed: dict[str, Any]) -> None:
         self.pending_gains.update(changed)  # applied at the start of the next cycle
 
-    def _cycle(self, state: JointState, desired: PoseStamped) -> None:
+    def _cycle(self, state: bytes, desired: bytes) -> None:
         if self.pending_gains:
             self.law.set_gains(self.params["stiffness"], self.params["damping"])
             self.pending_gains.clear()
         try:
-            q, dq = joint_arrays(state, self.joint_names)
-            position, rotation = pose_arrays(desired.pose)
-            torque, _ = self.law.step(q, dq, position, rotation)
-        except ValueError as exc:
+            view = joint_state_view(state, self._decoder)
+            q, dq = state_arrays(view)
+            position, rotation = pose_of(pose_view(desired))
+            torque, _ = self.law.step(q, dq, position, rotation, validate=False)  # checked just above
+        except ValueError as exc:  # CdrError included
             self.get_logger().error(f"cycle skipped: {exc}", throttle_duration_sec=1.0)
             return  # no command: the driver's watchdog decides
-        self.command.header.stamp = state.header.stamp
-        self.command.effort = torque.tolist()
-        self.pub.publish(self.command)
+        self.pub.publish(self._encode(view.stamp_ns, effort=torque))
 
 
 def main(args: list[str] | None = None) -> int:

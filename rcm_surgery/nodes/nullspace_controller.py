@@ -11,15 +11,15 @@ import math
 from dataclasses import fields
 from typing import Any
 
-from sensor_msgs.msg import JointState
-
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.swivel_compliance import SwivelComplianceController, SwivelComplianceParameters
+from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
-from rcm_surgery.ros.messages import all_finite, joint_arrays, stamp_ns
+from rcm_surgery.ros.messages import finite_values, joint_state_view, state_arrays
 from rcm_surgery.ros.pairing import StampPairing
 from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
 
 DEFAULTS = SwivelComplianceParameters()
 
@@ -34,6 +34,7 @@ def _above_min(value: float, current: dict) -> str | None:
 
 PARAMETERS = (
     INPUT_SYNCHRONIZATION,
+    *REALTIME_PARAMETERS,
     ParameterSpec(
         "swivel_min",
         DEFAULTS.swivel_min,
@@ -72,6 +73,13 @@ PARAMETERS = (
     ParameterSpec(
         "feasible_margin", DEFAULTS.feasible_margin, "rad kept between working and feasible limits", low=0.0, high=1.0
     ),
+    ParameterSpec(
+        "feasible_period",
+        DEFAULTS.feasible_period,
+        "sim s between computations of the feasible swivel range (0 = every cycle)",
+        low=0.0,
+        high=1.0,
+    ),
 )
 
 
@@ -79,19 +87,26 @@ class NullspaceControllerNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("nullspace_controller", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+        configure_thread(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
         model = RobotModel()
-        self.joint_names = list(model.joint_names)
+        self.joint_names = tuple(model.joint_names)
         self.controller = SwivelComplianceController(model, self._core_parameters())
         self.parameters_changed = False
-        self.command = JointState(name=self.joint_names)
-        self.swivel = JointState(name=["swivel"])
-        self.limits = JointState()
+        self._decoder = cdr.JointStateDecoder(self.joint_names)
+        self._encode_command = cdr.JointStateEncoder(self.joint_names).encode
+        self._encode_swivel = cdr.JointStateEncoder(("swivel",)).encode
+        self._limit_encoders: dict[int, cdr.JointStateEncoder] = {}  # by number of feasible intervals
         self.pub_command = io.publisher(self, io.NULLSPACE_TORQUE)
         self.pub_swivel = io.publisher(self, io.SWIVEL_STATE)
         self.pub_limits = io.publisher(self, io.SWIVEL_LIMITS)
+        # Raw CDR in and out (ros.cdr); paired by stamp, decoded when the cycle runs.
         self.pairing = StampPairing(("state", "external"), self._cycle, self.params["input_synchronization"])
-        io.subscription(self, io.JOINT_STATES, lambda m: self.pairing.add("state", stamp_ns(m.header.stamp), m))
-        io.subscription(self, io.EXTERNAL_TORQUE, lambda m: self.pairing.add("external", stamp_ns(m.header.stamp), m))
+        io.subscription(
+            self, io.JOINT_STATES, lambda data: self.pairing.add("state", cdr.stamp_ns(data), data), raw=True
+        )
+        io.subscription(
+            self, io.EXTERNAL_TORQUE, lambda data: self.pairing.add("external", cdr.stamp_ns(data), data), raw=True
+        )
 
     def _core_parameters(self) -> SwivelComplianceParameters:
         return SwivelComplianceParameters(**{f.name: self.params[f.name] for f in fields(SwivelComplianceParameters)})
@@ -99,33 +114,38 @@ class NullspaceControllerNode(ProcessNode):
     def _on_parameters(self, changed: dict[str, Any]) -> None:
         self.parameters_changed = True  # applied at the start of the next cycle
 
-    def _cycle(self, state: JointState, external: JointState) -> None:
+    def _cycle(self, state: bytes, external: bytes) -> None:
         if self.parameters_changed:
             self.controller.params = self._core_parameters()
             self.parameters_changed = False
         try:
-            q, dq = joint_arrays(state, self.joint_names)
-            if len(external.effort) != 7 or not all_finite(external.effort):
-                raise ValueError("external torque must be 7 finite values")
-            out = self.controller.step(q, dq, list(external.effort))
-        except ValueError as exc:
+            view = joint_state_view(state, self._decoder)
+            q, dq = state_arrays(view)
+            tau_ext = finite_values(joint_state_view(external, self._decoder).effort, 7, "external torque")
+            out = self.controller.step(q, dq, tau_ext, view.stamp_ns * 1e-9, validate=False)  # checked above
+        except ValueError as exc:  # CdrError included
             self.get_logger().error(f"cycle skipped: {exc}", throttle_duration_sec=1.0)
             return
-        stamp = state.header.stamp
-        self.command.header.stamp = stamp
-        self.command.effort = out.torque.tolist()
-        self.pub_command.publish(self.command)
-        self.swivel.header.stamp = stamp
-        self.swivel.position, self.swivel.velocity, self.swivel.effort = [out.psi], [out.psi_dot], [out.force]
-        self.pub_swivel.publish(self.swivel)
-        names = ["working_min", "working_max"]
-        values = [out.limits[0], out.limits[1]]
-        for index, (lo, hi) in enumerate(out.feasible):
-            names += [f"feasible_min_{index}", f"feasible_max_{index}"]
-            values += [lo, hi]
-        self.limits.header.stamp = stamp
-        self.limits.name, self.limits.position = names, values
-        self.pub_limits.publish(self.limits)
+        stamp = view.stamp_ns
+        self.pub_command.publish(self._encode_command(stamp, effort=out.torque))
+        # Observers only (recorder, plots): not encoded when nobody listens.
+        if self.pub_swivel.get_subscription_count():
+            self.pub_swivel.publish(self._encode_swivel(stamp, (out.psi,), (out.psi_dot,), (out.force,)))
+        if self.pub_limits.get_subscription_count():
+            values = [out.limits[0], out.limits[1]]
+            for lo, hi in out.feasible:
+                values += [lo, hi]
+            self.pub_limits.publish(self._limits_encoder(len(out.feasible)).encode(stamp, values))
+
+    def _limits_encoder(self, intervals: int) -> cdr.JointStateEncoder:
+        """swivel/limits names: working_min, working_max, then feasible_min_i, feasible_max_i."""
+        encoder = self._limit_encoders.get(intervals)
+        if encoder is None:
+            names = ["working_min", "working_max"]
+            for index in range(intervals):
+                names += [f"feasible_min_{index}", f"feasible_max_{index}"]
+            encoder = self._limit_encoders[intervals] = cdr.JointStateEncoder(names)
+        return encoder
 
 
 def main(args: list[str] | None = None) -> int:

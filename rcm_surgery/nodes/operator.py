@@ -3,13 +3,16 @@
 Driven by an experiment file (parameter ``experiment``): hand-guides the tool tip to the
 incision in manual mode (a wrench on ``tool_tip``), registers the trocar, switches to
 operative, then runs the timeline (task paths, targets, pushes on the elbow, parameter
-changes) and ends the run. It publishes operator/wrench every cycle, stamped with the
-state it answers (a lockstep input of the driver), and experiment/events.
+changes) and ends the run. It publishes operator/wrench (a lockstep input of the driver) one
+cycle ahead, like the trajectory generator's setpoint: when state k arrives, the wrench of
+cycle k + 1 goes out (the hand reacts to what it saw a cycle earlier), so that it is not on the
+critical path. It also publishes experiment/events.
 
 The hands and the timeline are ``sim.sequencer.ExperimentSequencer``; this node carries out
 its steps over ROS. Reproducibility: a step due at cycle k waits until every controller has
 answered state k, completes (service responses, mode change seen), and only then is wrench k
-published, so the driver cannot step past it; changes thus apply from cycle k + 1.
+published, so the driver cannot step past it; changes thus apply from cycle k + 1. States that
+arrive meanwhile wait in order.
 """
 
 from __future__ import annotations
@@ -19,44 +22,54 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-from geometry_msgs.msg import PointStamped, WrenchStamped
+import numpy as np
+from geometry_msgs.msg import PointStamped
 from rcl_interfaces.srv import SetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from rcm_surgery.core.robot_model import RobotModel
 from rcm_surgery.core.task_paths import task_path
+from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
 from rcm_surgery.ros.interfaces import BASE_FRAME
 from rcm_surgery.ros.messages import (
     diagnostic_array,
     diagnostic_status,
-    fill_wrench,
-    joint_arrays,
+    joint_state_view,
     ns_stamp,
     path_message,
-    stamp_ns,
+    state_arrays,
 )
+from rcm_surgery.ros.pairing import CyclesAhead
 from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters
 from rcm_surgery.ros.process import ProcessNode, publish_delivered, spin_nodes
 from rcm_surgery.scenario.experiment import load_experiment
 from rcm_surgery.scenario.scene import load_scene
 from rcm_surgery.sim.sequencer import ExperimentError, ExperimentSequencer, Step
 
-# Controller outputs the operator waits for before a step (every one that ever answered).
-GATED_STREAMS = (io.DESIRED_POSE, io.TASK_TORQUE, io.NULLSPACE_TORQUE)
+# Controller outputs the operator waits for before a step (every one that ever answered), and by how
+# many cycles each leads the state it answers (the setpoint is computed one cycle ahead).
+GATED_STREAMS = ((io.DESIRED_POSE, 1), (io.TASK_TORQUE, 0), (io.NULLSPACE_TORQUE, 0))
 EVENTS_ACK_TIMEOUT_S = 5.0
+NO_TORQUE = np.zeros(3)
 
 PARAMETERS = (
     ParameterSpec(
         "experiment", "experiment2_short", "experiment file: config/experiments/<name>.yaml or a path", read_only=True
     ),
     ParameterSpec("service_timeout", 10.0, "wall s to wait for a service before failing the run", low=0.1, high=600.0),
+    ParameterSpec(
+        "wait_for_controllers",
+        True,
+        "lockstep: a step waits until every controller answered its cycle (reproducible runs); false in realtime, "
+        "which spares three subscriptions per cycle",
+        read_only=True,
+    ),
 )
 
 
@@ -66,6 +79,7 @@ class PendingSteps:
 
     stamp: int
     steps: deque[Step]
+    wrench: bytes  # withheld until the steps are done
     future: Future | None = None  # the service call under way
     what: str = ""
     since: float = 0.0  # wall time (monotonic) of that call
@@ -83,8 +97,16 @@ class OperatorNode(ProcessNode):
         self.joint_names = list(self.model.joint_names)
         self.mode = ""
         self.pending: PendingSteps | None = None
-        self.stream_stamps: dict[str, int | None] = {topic.name: None for topic in GATED_STREAMS}
-        self.wrench = WrenchStamped()
+        self.stream_stamps: dict[str, int | None] = {topic.name: None for topic, _ in GATED_STREAMS}
+        self.ahead = CyclesAhead()
+        self._states: deque[bytes] = deque()  # raw states not handled yet (while steps are pending)
+        self._cycles: deque[int] | None = None  # the cycles still to compute for the first of them
+        self._measured: tuple[np.ndarray, np.ndarray] | None = None  # (q, q_dot) of that state
+        self._kinematics = None
+        self._draining = False
+        self._sent: list[bytes] = []  # the wrenches sent for the last state
+        self._decoder = cdr.JointStateDecoder(self.joint_names)
+        self._encode_wrench = cdr.WrenchStampedEncoder("tool_tip").encode
         self.pub_wrench = io.publisher(self, io.OPERATOR_WRENCH)
         self.pub_path = io.publisher(self, io.TASK_PATH)
         self.pub_target = io.publisher(self, io.TASK_TARGET)
@@ -98,10 +120,11 @@ class OperatorNode(ProcessNode):
         self.parameter_clients = {
             node: self.create_client(SetParameters, io.parameter_service(node)) for node in self._configured_nodes()
         }
-        for topic in GATED_STREAMS:
-            io.subscription(self, topic, lambda m, name=topic.name: self._on_output(name, m))
+        if self.params["wait_for_controllers"]:
+            for topic, _ in GATED_STREAMS:  # raw: only their stamps are read
+                io.subscription(self, topic, lambda data, name=topic.name: self._on_output(name, data), raw=True)
         io.subscription(self, io.MODE, self._on_mode)
-        io.subscription(self, io.JOINT_STATES, self._on_state)
+        io.subscription(self, io.JOINT_STATES, self._on_state, raw=True)
         # A service response that never comes must end the run, not hang it (wall clock).
         self.create_timer(1.0, self._check_pending, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"experiment {self.experiment.name}: {self.experiment.description}")
@@ -117,8 +140,8 @@ class OperatorNode(ProcessNode):
         return sorted(nodes)
 
     # -- bookkeeping ----------------------------------------------------------------------
-    def _on_output(self, topic: str, msg) -> None:
-        self.stream_stamps[topic] = stamp_ns(msg.header.stamp)
+    def _on_output(self, topic: str, data: bytes) -> None:
+        self.stream_stamps[topic] = cdr.stamp_ns(data)
         self._progress()
 
     def _on_mode(self, msg: String) -> None:
@@ -161,36 +184,76 @@ class OperatorNode(ProcessNode):
         self.request_stop()
 
     # -- the cycle --------------------------------------------------------------------------
-    def _on_state(self, msg: JointState) -> None:
-        if self.phase == "done" or self.pending is not None:
+    def _on_state(self, data: bytes) -> None:
+        if self.phase == "done":
             return
-        try:
-            q, dq = joint_arrays(msg, self.joint_names)
-        except ValueError as exc:
-            self.get_logger().error(f"state ignored: {exc}", throttle_duration_sec=1.0)
+        self._states.append(data)
+        self._drain()
+
+    def _drain(self) -> None:
+        """Handle the queued states in order, each with its cycles (ahead), until steps are pending."""
+        if self._draining:
             return
-        stamp = stamp_ns(msg.header.stamp)
-        state = self.model.compute(q, dq, dynamics=False)
+        self._draining = True
         try:
-            cycle = self.sequencer.cycle(stamp * 1e-9, state)
+            while self._states and self.pending is None and self.phase != "done":
+                if self._cycles is None:
+                    try:
+                        view = joint_state_view(self._states[0], self._decoder)
+                        self._measured, self._kinematics = state_arrays(view), None
+                    except ValueError as exc:  # CdrError included
+                        self.get_logger().error(f"state ignored: {exc}", throttle_duration_sec=1.0)
+                        self._states.popleft()
+                        continue
+                    self._cycles = deque(self.ahead.due(view.stamp_ns))
+                    if self.ahead.repeated:  # a repeated state (start-up): the same wrenches again
+                        for data in self._sent:
+                            self.pub_wrench.publish(data)
+                    else:
+                        self._sent = []
+                while self._cycles and self.pending is None and self.phase != "done":
+                    self._cycle(self._cycles.popleft())
+                if not self._cycles:
+                    self._states.popleft()
+                    self._cycles = None
+        finally:
+            self._draining = False
+        self._sent: list[bytes] = []  # the wrenches sent for the last state
+
+    def _state(self):
+        """The kinematics of the state being handled, computed when a hand needs them."""
+        if self._kinematics is None:
+            self._kinematics = self.model.compute(*self._measured, dynamics=False)
+        return self._kinematics
+
+    def _cycle(self, stamp: int) -> None:
+        """The wrench of the cycle stamped ``stamp`` (ns), and the steps due then."""
+        try:
+            cycle = self.sequencer.cycle(stamp * 1e-9, self._state)
         except ExperimentError as exc:
             self._fail(str(exc))
             return
         for message, values in cycle.events:
             self._event(stamp, message, **values)
-        rotation = self.model.frame_rotation(cycle.body, q)
-        self.wrench.header.stamp, self.wrench.header.frame_id = msg.header.stamp, cycle.body
-        fill_wrench(self.wrench.wrench, rotation.T @ cycle.force)
+        force = cycle.force
+        if force.any():  # in the body's frame, at its origin
+            force = self.model.frame_rotation(cycle.body, self._measured[0]).T @ force
+        wrench = self._encode_wrench(stamp, force, NO_TORQUE, cycle.body)
+        self._sent.append(wrench)
         if not cycle.steps:
-            self.pub_wrench.publish(self.wrench)
+            self.pub_wrench.publish(wrench)
             return
-        self.pending = PendingSteps(stamp, deque(cycle.steps))
+        self.pending = PendingSteps(stamp, deque(cycle.steps), wrench)
         self._progress()
 
     # -- gated steps ------------------------------------------------------------------------
     def _gate_open(self, stamp: int) -> bool:
-        """Every controller that has ever answered has answered cycle ``stamp``."""
-        return all(s is None or s >= stamp for s in self.stream_stamps.values())
+        """Every controller that has ever answered has answered the state of cycle ``stamp``."""
+        period = self.ahead.period or 0
+        return all(
+            seen is None or seen >= stamp + lead * period
+            for seen, (_, lead) in zip(self.stream_stamps.values(), GATED_STREAMS, strict=True)
+        )
 
     def _progress(self) -> None:
         pending = self.pending
@@ -214,7 +277,8 @@ class OperatorNode(ProcessNode):
             if self.phase == "done":
                 return
         self.pending = None
-        self.pub_wrench.publish(self.wrench)
+        self.pub_wrench.publish(pending.wrench)
+        self._drain()  # the states that arrived meanwhile
 
     def _call(self, pending: PendingSteps, what: str, client, request) -> None:
         if not client.wait_for_service(timeout_sec=self.params["service_timeout"]):

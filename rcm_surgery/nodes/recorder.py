@@ -41,8 +41,9 @@ from rcm_surgery.ros.cdr import decode_clock
 from rcm_surgery.ros.interfaces import rclpy_qos
 from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, declare_string_list, one_of
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
+from rcm_surgery.ros.realtime import NICENESS, lower_priority
 
-IMAGE_TYPES = frozenset({"sensor_msgs/msg/Image"})
+IMAGE_TYPES = frozenset({"sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"})
 PENDING_LIMIT = 10000  # messages held while a sim-time recording waits for its first /clock
 
 
@@ -107,6 +108,7 @@ PARAMETERS = [
     ParameterSpec(
         "queue_depth", 1000, "subscription history depth per topic (messages)", low=1, high=100000, read_only=True
     ),
+    NICENESS,
 ]
 
 
@@ -123,6 +125,7 @@ class RecorderNode(ProcessNode):
         self._closed = False
         try:
             self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+            lower_priority(self.params["niceness"], self.get_logger())  # best effort: control comes first
             self.include = [self._expand(t) for t in declare_string_list(self, "topics", "topics to record; [] = all")]
             self.exclude = [self._expand(t) for t in declare_string_list(self, "exclude_topics", "never recorded")]
             self.writer = BagWriter(

@@ -17,30 +17,39 @@ wall clock with the latest commands and counts late ones.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from rcm_surgery.core.robot_model import RobotModel
+from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
-from rcm_surgery.ros.messages import diagnostic_array, diagnostic_status, matrix_quaternion, ns_stamp, stamp_ns
+from rcm_surgery.ros.messages import (
+    diagnostic_array,
+    diagnostic_status,
+    joint_state_view,
+    matrix_quaternion,
+    ns_stamp,
+    wrench_view,
+)
 from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of, subset_of
 from rcm_surgery.ros.process import ProcessNode, publish_delivered, spin_nodes
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
 from rcm_surgery.sim.fri_server import INPUTS, FriServer
 from rcm_surgery.sim.initial_pose import initial_configuration
 from rcm_surgery.sim.lwr import HOLD_DAMPING, HOLD_STIFFNESS, LIMIT_MARGIN, MANUAL_DAMPING, DriverSettings, SimulatedLWR
 from rcm_surgery.sim.modes import MODES
-from rcm_surgery.sim.scheduling import LockstepSchedule
+from rcm_surgery.sim.scheduling import LockstepSchedule, RealtimeSchedule
 from rcm_surgery.sim.world import PHYSICS_STEP, build_world
 
-FREE_RUN_SLICE_S = 0.005  # wall s of cycles run back to back when nothing is awaited (services served between)
+LOCKSTEP_WATCH_S = 0.01  # wall s between checks for start-up, timeouts and free running
+FREE_RUN_SLICE_S = 0.008  # wall s of cycles run back to back when nothing is awaited (services served between)
 
 
 def _rate_divides_physics(value: float, _: dict) -> str | None:
@@ -126,13 +135,21 @@ PARAMETERS = (
         "initial_arm_configuration", [1, -1, 1], "GC2 GC4 GC6 signs of the initial arm", read_only=True, length=3
     ),
     ParameterSpec("diagnostics_period", 0.1, "sim seconds between /diagnostics messages", low=0.002, high=60.0),
+    ParameterSpec(
+        "clock_period",
+        0.01,
+        "sim seconds between /clock messages (0 = every cycle): the other nodes' ROS time resolution",
+        low=0.0,
+        high=1.0,
+    ),
+    *REALTIME_PARAMETERS,
     ParameterSpec("max_sim_time", 0.0, "stop the process at this sim time (s); 0 = never", low=0.0, high=1e7),
 )
 SETTINGS = ("manual_damping", "hold_stiffness", "hold_damping")
 
 
 class RobotDriver(ProcessNode):
-    """ROS adapter of the simulated robot's controller box: topics, services, parameters, timers."""
+    """ROS adapter of the simulated robot's controller box: topics, services, parameters, scheduling."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("robot_driver", **kwargs)
@@ -159,40 +176,45 @@ class RobotDriver(ProcessNode):
         )
         self.lockstep = p["synchronization"] == "lockstep"
         self.required = tuple(p["lockstep_inputs"]) if self.lockstep else ()
+        # Commands arrive on the executor thread, the realtime loop steps on its own: one lock.
+        self._lock = threading.RLock()
         self.server = FriServer(
             robot, round(1e9 / p["control_rate"]), p["watchdog_cycles"], self._publish_mode, self._log
         )
         self.schedule = LockstepSchedule(self.required, p["lockstep_timeout"])
-        self.joint_names = list(model.joint_names)
+        self.realtime = RealtimeSchedule(self.server.period_ns * 1e-9)
+        self.joint_names = tuple(model.joint_names)
+        self._decoder = cdr.JointStateDecoder(self.joint_names)
+        self._encode_joints = cdr.JointStateEncoder(self.joint_names).encode
+        self._encode_pose = cdr.PoseStampedEncoder(io.BASE_FRAME).encode
+        self._state: tuple[int, tuple[bytes, bytes, bytes]] | None = None  # (cycle, encoded state messages)
         self._published_wall = 0.0
         self._last_diagnostics_ns = -1
-        self._stopping = False
+        self._last_clock_ns = -1
+        self._stopping = threading.Event()
 
-        self._msg_joints = JointState(name=self.joint_names)
-        self._msg_external = JointState(name=self.joint_names)
-        self._msg_pose = PoseStamped()
-        self._msg_pose.header.frame_id = io.BASE_FRAME
-        self._msg_clock = ClockMsg()
         self.pub_clock = io.publisher(self, io.CLOCK)
         self.pub_joints = io.publisher(self, io.JOINT_STATES)
         self.pub_external = io.publisher(self, io.EXTERNAL_TORQUE)
         self.pub_pose = io.publisher(self, io.TOOL_POSE)
         self.pub_mode = io.publisher(self, io.MODE)
         self.pub_diagnostics = io.publisher(self, io.DIAGNOSTICS)
-        io.subscription(self, io.TASK_TORQUE, lambda m: self._on_torque("task_torque", m))
-        io.subscription(self, io.NULLSPACE_TORQUE, lambda m: self._on_torque("nullspace_torque", m))
-        io.subscription(self, io.OPERATOR_WRENCH, self._on_wrench)
+        io.subscription(self, io.TASK_TORQUE, lambda data: self._on_torque("task_torque", data), raw=True)
+        io.subscription(self, io.NULLSPACE_TORQUE, lambda data: self._on_torque("nullspace_torque", data), raw=True)
+        io.subscription(self, io.OPERATOR_WRENCH, self._on_wrench, raw=True)
         io.subscription(self, io.TROCAR, self._on_trocar)
         for mode in MODES:
             self.create_service(Trigger, io.switch_service(mode), lambda req, res, m=mode: self._on_switch(m, res))
 
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.lockstep:
-            self.create_timer(0.002, self._lockstep_watch, clock=wall)
-        else:
-            self.create_timer(self.server.period_ns * 1e-9, self._realtime_tick, clock=wall)
+        configure_thread(p["realtime_priority"], p["cpu_affinity"], self.get_logger(), "robot_driver executor")
         self._publish_mode(self.server.mode, "start")
         self._publish_state()
+        self._loop: threading.Thread | None = None
+        if self.lockstep:
+            self.create_timer(LOCKSTEP_WATCH_S, self._lockstep_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._loop = threading.Thread(target=self._realtime_loop, name="robot_driver_loop", daemon=True)
+            self._loop.start()
         self.get_logger().info(
             f"{p['synchronization']} at {p['control_rate']:.0f} Hz, profile {p['profile']}, mode {self.server.mode}, "
             f"waiting for {list(self.required) or 'nothing'}"
@@ -208,42 +230,54 @@ class RobotDriver(ProcessNode):
             logger.info(text)
 
     def _on_parameters(self, changed: dict[str, Any]) -> None:
-        s = self.server.robot.settings
-        for name in SETTINGS:
-            if name in changed:
-                setattr(s, name, np.array(changed[name], dtype=float))
-        if "compensate_external_torque" in changed:
-            s.compensate_external_torque = changed["compensate_external_torque"]
-        if "joint_limit_margin" in changed:
-            s.limit_margin = changed["joint_limit_margin"]
-        if "watchdog_cycles" in changed:
-            self.server.watchdog_cycles = changed["watchdog_cycles"]
-        if "lockstep_timeout" in changed:
-            self.schedule.timeout_s = changed["lockstep_timeout"]
+        with self._lock:
+            s = self.server.robot.settings
+            for name in SETTINGS:
+                if name in changed:
+                    setattr(s, name, np.array(changed[name], dtype=float))
+            if "compensate_external_torque" in changed:
+                s.compensate_external_torque = changed["compensate_external_torque"]
+            if "joint_limit_margin" in changed:
+                s.limit_margin = changed["joint_limit_margin"]
+            if "watchdog_cycles" in changed:
+                self.server.watchdog_cycles = changed["watchdog_cycles"]
+            if "lockstep_timeout" in changed:
+                self.schedule.timeout_s = changed["lockstep_timeout"]
 
-    # -- inputs ---------------------------------------------------------------------------
+    # -- inputs (raw CDR: ros.cdr) ----------------------------------------------------------
     def _latency(self) -> float:
         return time.perf_counter() - self._published_wall
 
-    def _on_torque(self, name: str, msg: JointState) -> None:
-        accepted = self.server.command(name, stamp_ns(msg.header.stamp), msg.name, msg.effort, self._latency()) is None
-        if accepted:
-            self._maybe_step()
+    def _on_torque(self, name: str, data: bytes) -> None:
+        with self._lock:
+            try:
+                view = joint_state_view(data, self._decoder)
+            except cdr.CdrError as exc:
+                self.server.reject(name, str(exc))
+                return
+            if self.server.command(name, view.stamp_ns, view.names, view.effort, self._latency()) is None:
+                self._maybe_step()
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
-        f, m = msg.wrench.force, msg.wrench.torque
-        stamp = stamp_ns(msg.header.stamp)
-        if (
-            self.server.apply_wrench(stamp, msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z), self._latency())
-            is None
-        ):
-            self._maybe_step()
+    def _on_wrench(self, data: bytes) -> None:
+        with self._lock:
+            try:
+                w = wrench_view(data)
+            except cdr.CdrError as exc:
+                self.server.reject("operator_wrench", str(exc))
+                return
+            if (
+                self.server.apply_wrench(w.stamp_ns, w.frame_id, w.force.tolist(), w.torque.tolist(), self._latency())
+                is None
+            ):
+                self._maybe_step()
 
     def _on_trocar(self, msg: PointStamped) -> None:
-        self.server.set_trocar((msg.point.x, msg.point.y, msg.point.z))
+        with self._lock:
+            self.server.set_trocar((msg.point.x, msg.point.y, msg.point.z))
 
     def _on_switch(self, mode: str, response: Trigger.Response) -> Trigger.Response:
-        reason = self.server.request_mode(mode)
+        with self._lock:
+            reason = self.server.request_mode(mode)
         response.success = reason is None
         response.message = f"mode {mode}" if reason is None else reason
         return response
@@ -255,9 +289,9 @@ class RobotDriver(ProcessNode):
         else:  # the realtime loop never blocks
             self.pub_mode.publish(msg)
 
-    # -- cycles ---------------------------------------------------------------------------
+    # -- lockstep ---------------------------------------------------------------------------
     def _ready(self) -> bool:
-        return self.schedule.ready(self.server.streams, self.server.stamp_ns, self.server.watchdog_cycles)
+        return self.schedule.ready(self.server.answered, self.server.alive)
 
     def _maybe_step(self) -> None:
         if self.lockstep and self._ready():
@@ -265,63 +299,104 @@ class RobotDriver(ProcessNode):
 
     def _lockstep_watch(self) -> None:
         """Wall-clock timer: start-up republishing, free running without inputs, the lockstep timeout."""
-        action = self.schedule.on_watch(time.perf_counter() - self._published_wall)
-        if action == "republish":  # late joiners: repeat state 0 until every required input answered it
-            self._publish_state()
-        if not self.schedule.started:
-            return
-        if action == "timeout":
-            self._advance()
-        # Nothing to wait for (no inputs required or alive): run cycles in slices of wall time
-        # so that services and parameters are still served in between.
-        deadline = time.perf_counter() + FREE_RUN_SLICE_S
-        while self._ready() and time.perf_counter() < deadline and not self._stopping:
-            self._advance()
-
-    def _realtime_tick(self) -> None:
-        self._advance()
+        with self._lock:
+            action = self.schedule.on_watch(time.perf_counter() - self._published_wall)
+            if action == "republish":  # late joiners: repeat state 0 until every required input answered it
+                self._publish_state()
+            if not self.schedule.started:
+                return
+            if action == "timeout":
+                self._advance()
+            # Nothing to wait for (no inputs required or alive): run cycles in slices of wall time
+            # so that services and parameters are still served in between.
+            deadline = time.perf_counter() + FREE_RUN_SLICE_S
+            while self._ready() and time.perf_counter() < deadline and not self._stopping.is_set():
+                self._advance()
 
     def _advance(self) -> None:
         self.schedule.stepped()
         self.server.advance(self.required)
         self._publish_state()
+        self._check_max_time()
+
+    def _check_max_time(self) -> None:
         max_time = self.params["max_sim_time"]
-        if max_time > 0.0 and self.server.stamp_ns >= max_time * 1e9:
+        if max_time > 0.0 and self.server.stamp_ns >= max_time * 1e9 and not self._stopping.is_set():
             self.get_logger().info(f"max_sim_time {max_time} s reached")
-            self._stopping = True
+            self._stopping.set()
             self.request_stop()
 
+    # -- realtime ---------------------------------------------------------------------------
+    def _realtime_loop(self) -> None:
+        """Steps at the control period against the monotonic clock, with the latest commands (like FRI).
+
+        When the loop itself is late, the physics catches up (several periods at once, sim time
+        keeps the wall clock) and the cycles nobody could answer count as missed."""
+        p = self.params
+        configure_thread(p["realtime_priority"], p["cpu_affinity"], self.get_logger(), "robot_driver loop")
+        clock = time.monotonic
+        schedule = self.realtime
+        schedule.start(clock())
+        while not self._stopping.is_set():
+            delay = schedule.next_deadline() - clock()
+            if delay > 0.0:
+                time.sleep(delay)
+            cycles = schedule.due(clock())
+            if cycles == 0:
+                continue
+            with self._lock:
+                for _ in range(cycles):
+                    self.server.advance(())
+                schedule.stepped(cycles)
+                self._publish_state()
+                self._check_max_time()
+
+    def close(self) -> None:
+        self._stopping.set()
+        if self._loop is not None and self._loop is not threading.current_thread():
+            self._loop.join(timeout=1.0)
+
+    # -- outputs ----------------------------------------------------------------------------
     def _publish_state(self) -> None:
-        """Publish state k (joint states and external torque first: they start the controllers' cycle)."""
-        self._fill_state_messages()
+        """Publish state k as raw CDR (joint states and external torque first: they start the controllers'
+        cycle). A republished state is the same bytes, with its /clock (for late joiners); the tool pose goes
+        out only when someone listens."""
+        server = self.server
+        ns = server.stamp_ns
+        repeated = self._state is not None and self._state[0] == server.cycle
+        if not repeated:
+            m = server.measurement()
+            joints = self._encode_joints(ns, m.q, m.dq, m.measured_torque)
+            external = self._encode_joints(ns, (), (), m.external_torque)
+            pose = self._encode_pose(ns, m.tip_position, matrix_quaternion(m.tip_rotation))
+            self._state = (server.cycle, (joints, external, pose))
+        joints, external, pose = self._state[1]
         self._published_wall = time.perf_counter()
-        self.pub_joints.publish(self._msg_joints)
-        self.pub_external.publish(self._msg_external)
-        self.pub_pose.publish(self._msg_pose)
-        self.pub_clock.publish(self._msg_clock)
-        ns = self.server.stamp_ns
+        self.pub_joints.publish(joints)
+        self.pub_external.publish(external)
+        if self.pub_pose.get_subscription_count():
+            self.pub_pose.publish(pose)
+        clock_period = self.params["clock_period"] * 1e9
+        if (
+            repeated
+            or self._last_clock_ns < 0
+            or ns - self._last_clock_ns >= clock_period - 1
+            or ns < self._last_clock_ns
+        ):
+            self._last_clock_ns = ns
+            self.pub_clock.publish(cdr.encode_clock(ns))
         if self._last_diagnostics_ns < 0 or ns - self._last_diagnostics_ns >= self.params["diagnostics_period"] * 1e9:
             self._last_diagnostics_ns = ns
             self._publish_diagnostics(ns)
 
-    def _fill_state_messages(self) -> None:
-        sec, nanosec = divmod(self.server.stamp_ns, 1_000_000_000)
-        m = self.server.measurement()
-        joints, external, pose, clock = self._msg_joints, self._msg_external, self._msg_pose, self._msg_clock
-        for header in (joints.header, external.header, pose.header):
-            header.stamp.sec, header.stamp.nanosec = sec, nanosec
-        clock.clock.sec, clock.clock.nanosec = sec, nanosec
-        joints.position, joints.velocity, joints.effort = m.q.tolist(), m.dq.tolist(), m.measured_torque.tolist()
-        external.effort = m.external_torque.tolist()
-        position, orientation = pose.pose.position, pose.pose.orientation
-        position.x, position.y, position.z = m.tip_position.tolist()
-        orientation.x, orientation.y, orientation.z, orientation.w = matrix_quaternion(m.tip_rotation)
-
     def _publish_diagnostics(self, ns: int) -> None:
         name = self.get_name()
+        reports = self.server.reports(self.params["synchronization"])
+        if not self.lockstep:
+            lag = self.realtime.sim_lag(time.monotonic()) if self.realtime.origin is not None else 0.0
+            reports[-1].values.extend([("overruns", str(self.realtime.overruns)), ("sim_lag_ms", f"{lag * 1e3:.3f}")])
         statuses = [
-            diagnostic_status(f"{name}: {r.name}", r.level, r.message, io.HARDWARE_ID, r.values)
-            for r in self.server.reports(self.params["synchronization"])
+            diagnostic_status(f"{name}: {r.name}", r.level, r.message, io.HARDWARE_ID, r.values) for r in reports
         ]
         self.pub_diagnostics.publish(diagnostic_array(ns_stamp(ns), statuses))
 

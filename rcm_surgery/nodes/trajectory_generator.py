@@ -4,7 +4,10 @@ Follows surgical_task/path (nav_msgs/Path, one quintic segment per waypoint) and
 surgical_task/target (PointStamped, preempts the path, re-planned from the current
 setpoint); both take effect at their header stamp (sim time) if it lies in the future,
 which keeps lockstep runs reproducible, and only in operative mode. Publishes
-lwr/desired_pose and lwr/desired_twist stamped with the state they answer. Service
+lwr/desired_pose and lwr/desired_twist one cycle ahead: when state k arrives, the setpoint of
+cycle k + 1 goes out (stamped k + 1), so that the impedance controller has it when state k + 1
+does and the critical path holds only the torque controllers. Manual and hold modes track the
+robot (the setpoint of k + 1 is the pose of state k), so that operative starts bumplessly. Service
 ~/register_trocar (Trigger) stores P_t from the current tool tip (manual mode only) and
 latches it on trocar. Unusable targets are refused with a logged reason.
 """
@@ -15,19 +18,29 @@ import math
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
+from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
-from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from rcm_surgery.core.robot_model import RobotModel, RobotState
 from rcm_surgery.core.trajectory import ORIENTATION_REFERENCES, TrajectoryGenerator, TrajectoryLimits
+from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
 from rcm_surgery.ros.interfaces import BASE_FRAME
-from rcm_surgery.ros.messages import all_finite, fill_pose, joint_arrays, path_points, stamp_ns
+from rcm_surgery.ros.messages import (
+    all_finite,
+    joint_state_view,
+    matrix_quaternion,
+    ns_stamp,
+    path_points,
+    stamp_ns,
+    state_arrays,
+)
+from rcm_surgery.ros.pairing import CyclesAhead
 from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
 
 DEFAULTS = TrajectoryLimits()
 
@@ -39,6 +52,7 @@ def _insertion_order(value: float, current: dict) -> str | None:
 
 
 PARAMETERS = (
+    *REALTIME_PARAMETERS,
     ParameterSpec(
         "max_velocity",
         DEFAULTS.max_velocity.tolist(),
@@ -94,18 +108,21 @@ class TrajectoryGeneratorNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("trajectory_generator", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
+        configure_thread(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
         self.model = RobotModel()
         self.joint_names = list(self.model.joint_names)
         self.generator = TrajectoryGenerator(self.model, self._limits(), self.params["orientation_reference"])
         self.mode = "manual"
-        self.state: RobotState | None = None
+        self._state: RobotState | None = None
+        self._latest: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp, q, q_dot) of the last state
+        self.ahead = CyclesAhead()
+        self._sent: list[bytes] = []  # the setpoints sent for the last state
         self.time = 0.0
         self.pending_motion: tuple[float, np.ndarray, str] | None = None  # (start time, points, kind)
         self.parameters_changed = False
-        self.desired = PoseStamped()
-        self.desired.header.frame_id = BASE_FRAME
-        self.twist = TwistStamped()
-        self.twist.header.frame_id = BASE_FRAME
+        self._decoder = cdr.JointStateDecoder(self.joint_names)
+        self._encode_pose = cdr.PoseStampedEncoder(BASE_FRAME).encode
+        self._encode_twist = cdr.TwistStampedEncoder(BASE_FRAME).encode
         self.pub_pose = io.publisher(self, io.DESIRED_POSE)
         self.pub_twist = io.publisher(self, io.DESIRED_TWIST)
         self.pub_trocar = io.publisher(self, io.TROCAR)
@@ -114,7 +131,7 @@ class TrajectoryGeneratorNode(ProcessNode):
         io.subscription(self, io.MODE, self._on_mode)
         io.subscription(self, io.TASK_PATH, self._on_path)
         io.subscription(self, io.TASK_TARGET, self._on_target)
-        io.subscription(self, io.JOINT_STATES, self._on_state)
+        io.subscription(self, io.JOINT_STATES, self._on_state, raw=True)
         self.create_service(Trigger, io.REGISTER_TROCAR, self._on_register)
 
     def _limits(self) -> TrajectoryLimits:
@@ -162,6 +179,14 @@ class TrajectoryGeneratorNode(ProcessNode):
             return
         self.pending_motion = (stamp_ns(msg.header.stamp) * 1e-9, point[None, :], "target")
 
+    @property
+    def state(self) -> RobotState | None:
+        """The kinematics of the last state received, computed when first needed."""
+        if self._state is None and self._latest is not None:
+            _, q, dq = self._latest
+            self._state = self.model.compute(q, dq, dynamics=False)
+        return self._state
+
     def _on_register(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.state is None:
             response.success, response.message = False, "no robot state received yet"
@@ -171,7 +196,7 @@ class TrajectoryGeneratorNode(ProcessNode):
             trocar = self.generator.register_trocar(self.state)
             msg = PointStamped()
             msg.header.frame_id = BASE_FRAME
-            msg.header.stamp = self._stamp
+            msg.header.stamp = ns_stamp(self._latest[0])
             msg.point.x, msg.point.y, msg.point.z = trocar.tolist()
             self.pub_trocar.publish(msg)
             response.success = True
@@ -192,33 +217,41 @@ class TrajectoryGeneratorNode(ProcessNode):
         except ValueError as exc:
             self.get_logger().error(f"{kind} refused: {exc}")
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, data: bytes) -> None:
         if self.parameters_changed:
             self.generator.limits = self._limits()
             self.generator.orientation_reference = self.params["orientation_reference"]
             self.parameters_changed = False
         try:
-            q, dq = joint_arrays(msg, self.joint_names)
-        except ValueError as exc:
+            view = joint_state_view(data, self._decoder)
+            q, dq = state_arrays(view)
+        except ValueError as exc:  # CdrError included
             self.get_logger().error(f"state ignored: {exc}", throttle_duration_sec=1.0)
             return
-        self._stamp = msg.header.stamp
-        self.time = stamp_ns(msg.header.stamp) * 1e-9
-        self.state = self.model.compute(q, dq, dynamics=False)
+        self._latest, self._state = (view.stamp_ns, q, dq), None
+        cycles = self.ahead.due(view.stamp_ns)
+        if self.ahead.repeated:  # a repeated state (start-up): the same setpoints again, for late joiners
+            for data in self._sent:
+                self.pub_pose.publish(data)
+            return
+        self._sent = []
+        for stamp in cycles:
+            self._publish_setpoint(stamp)
+
+    def _publish_setpoint(self, stamp: int) -> None:
+        """The setpoint of the cycle stamped ``stamp`` (ns) from the last state received."""
+        self.time = stamp * 1e-9
         if self.mode == "operative":
             if self.pending_motion is not None and self.time >= self.pending_motion[0] - 1e-12:
                 self._start_pending()
-            desired = self.generator.step(self.state, self.time)
+            desired = self.generator.step(self.state if self.generator.uses_state() else None, self.time)
         else:
             desired = self.generator.track(self.state, self.time)
-        self.desired.header.stamp = msg.header.stamp
-        fill_pose(self.desired, desired.position, desired.rotation)
-        self.twist.header.stamp = msg.header.stamp
-        t = self.twist.twist
-        t.linear.x, t.linear.y, t.linear.z = desired.velocity.tolist()
-        t.angular.x, t.angular.y, t.angular.z = desired.angular_velocity.tolist()
-        self.pub_pose.publish(self.desired)
-        self.pub_twist.publish(self.twist)
+        data = self._encode_pose(stamp, desired.position, matrix_quaternion(desired.rotation))
+        self.pub_pose.publish(data)
+        self._sent.append(data)
+        if self.pub_twist.get_subscription_count():  # an observer's topic: not encoded when nobody listens
+            self.pub_twist.publish(self._encode_twist(stamp, desired.velocity, desired.angular_velocity))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -27,24 +27,35 @@ from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo
 
 from rcm_surgery.core.camera_model import CameraModel
 from rcm_surgery.core.task_paths import task_path
+from rcm_surgery.recording.throttle import RateGate
+from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
 from rcm_surgery.ros.interfaces import BASE_FRAME
 from rcm_surgery.ros.messages import (
+    compressed_image,
     diagnostic_array,
     diagnostic_status,
     fill_pose,
-    image_message,
-    image_pixels,
+    finite_values,
+    image_view,
     ns_stamp,
     path_message,
-    stamp_ns,
+    pose_view,
+    view_pixels,
 )
-from rcm_surgery.ros.parameters import BOARD_PARAMETERS, ParameterSpec, ValidatedParameters, board_from_parameters
+from rcm_surgery.ros.parameters import (
+    BOARD_PARAMETERS,
+    COMPRESSED_PARAMETERS,
+    ParameterSpec,
+    ValidatedParameters,
+    board_from_parameters,
+)
 from rcm_surgery.ros.process import ProcessNode, publish_delivered, spin_nodes
+from rcm_surgery.ros.realtime import NICENESS, lower_priority
 from rcm_surgery.scenario.experiment import task_specs as load_tasks
 from rcm_surgery.vision.calibration import Calibration, load_calibration
 from rcm_surgery.vision.detection import BoardDetector, BoardTracker, Gate
@@ -97,15 +108,19 @@ PARAMETERS = (
     ),
     ParameterSpec("move_distance", 0.002, "m the stable board must move to republish the path", low=1e-6, high=10.0),
     ParameterSpec("move_angle", 0.0087, "rad the stable board must turn to republish the path", low=1e-6, high=3.2),
-    ParameterSpec("publish_feedback", True, "publish /vision/feedback (overlay image)"),
+    ParameterSpec("publish_feedback", True, "publish vision/feedback (overlay image) when someone subscribes"),
+    ParameterSpec(
+        "feedback_rate_hz",
+        10.0,
+        "overlay images per sim s at most (drawing one costs ~10 ms); 0 = every image",
+        low=0.0,
+        high=240.0,
+    ),
+    *COMPRESSED_PARAMETERS,
     ParameterSpec("trail_period", 0.01, "sim s between stored tool-tip / desired positions", low=0.0, high=10.0),
     ParameterSpec("trail_length", 3000, "positions kept in each trail", low=2, high=1_000_000),
+    NICENESS,
 )
-
-
-def _position(msg: PoseStamped) -> np.ndarray:
-    p = msg.pose.position
-    return np.array([p.x, p.y, p.z])
 
 
 class VisionNode(ProcessNode):
@@ -113,6 +128,7 @@ class VisionNode(ProcessNode):
         super().__init__("vision", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
         p = self.params
+        lower_priority(p["niceness"], self.get_logger())  # detection never takes the control loop's CPU
         self.board = board_from_parameters(p)
         self.tasks = load_tasks(p["tasks_file"])
         self.calibration: Calibration | None = None
@@ -136,11 +152,14 @@ class VisionNode(ProcessNode):
         self.pub_path = io.publisher(self, io.TASK_PATH)
         self.pub_board = io.publisher(self, io.BOARD_POSE)
         self.pub_feedback = io.publisher(self, io.FEEDBACK_IMAGE)
+        self.pub_feedback_compressed = io.publisher(self, io.FEEDBACK_COMPRESSED)
+        self._feedback_gate = RateGate(p["feedback_rate_hz"])
+        self._compressed_gate = RateGate(p["compressed_rate_hz"])
         self.pub_diagnostics = io.publisher(self, io.DIAGNOSTICS)
         io.subscription(self, io.CAMERA_INFO, self._on_info)
-        io.subscription(self, io.CAMERA_IMAGE, self._on_image)
-        io.subscription(self, io.TOOL_POSE, lambda m: self._on_trail("actual", m), io.TRAIL_QOS)
-        io.subscription(self, io.DESIRED_POSE, lambda m: self._on_trail("desired", m), io.TRAIL_QOS)
+        io.subscription(self, io.CAMERA_IMAGE, self._on_image, raw=True)
+        io.subscription(self, io.TOOL_POSE, lambda data: self._on_trail("actual", data), io.TRAIL_QOS, raw=True)
+        io.subscription(self, io.DESIRED_POSE, lambda data: self._on_trail("desired", data), io.TRAIL_QOS, raw=True)
         io.subscription(self, io.TROCAR, self._on_trocar)
         calibration = p["calibration"] or "none (no path until one is set)"
         self.get_logger().info(f"board {self.board.markers} {self.board.dictionary}, calibration {calibration}")
@@ -168,6 +187,10 @@ class VisionNode(ProcessNode):
             self._load_calibration(changed["calibration"])
             self.tracker = self._tracker()
             self.board_visible = False
+        if "feedback_rate_hz" in changed:
+            self._feedback_gate.rate_hz = changed["feedback_rate_hz"]
+        if "compressed_rate_hz" in changed:
+            self._compressed_gate.rate_hz = changed["compressed_rate_hz"]
         if changed.keys() & {"min_markers", "max_reprojection_error"}:
             self.gate = Gate(self.params["min_markers"], self.params["max_reprojection_error"])
         if changed.keys() & TRACKER_PARAMETERS:
@@ -202,29 +225,41 @@ class VisionNode(ProcessNode):
         if msg.header.frame_id in ("", BASE_FRAME) and np.all(np.isfinite(point)):
             self.trocar = point
 
-    def _on_trail(self, which: str, msg: PoseStamped) -> None:
-        ns = stamp_ns(msg.header.stamp)
+    def _on_trail(self, which: str, data: bytes) -> None:
+        try:
+            ns = cdr.stamp_ns(data)
+        except cdr.CdrError:
+            return  # a trail point less; the pose topics are checked by their own consumers
         self.sim_time_ns = max(self.sim_time_ns, ns) if ns >= self.sim_time_ns - 1_000_000_000 else ns  # new run
         t = ns * 1e-9
         if t < self._trail_time[which]:  # a new run
             self.trails[which].clear()
             self._trail_time[which] = -math.inf
-        if t - self._trail_time[which] >= self.params["trail_period"]:
+        if t - self._trail_time[which] >= self.params["trail_period"]:  # decoded only when kept
+            try:
+                position = finite_values(pose_view(data).position, 3, "position")
+            except ValueError:
+                return
             self._trail_time[which] = t
-            self.trails[which].append(_position(msg))
+            self.trails[which].append(position.copy())
 
-    def _on_image(self, msg: Image) -> None:
+    def _on_image(self, data: bytes) -> None:
+        try:
+            msg = image_view(data)  # the pixels are not copied
+        except cdr.CdrError as exc:
+            self.get_logger().error(f"image ignored: {exc}", throttle_duration_sec=5.0)
+            return
         if self.detector is None or self.camera is None:
             self._diagnose(msg, "warn", "no camera_info received yet", None)
             return
         try:
             if msg.width != self.camera.width:
                 raise ValueError(f"width {msg.width} differs from camera_info's {self.camera.width}")
-            pixels = image_pixels(msg)
+            pixels = view_pixels(msg)
         except ValueError as exc:
             self._diagnose(msg, "error", f"unsupported image {msg.encoding} {msg.width}x{msg.height}: {exc}", None)
             return
-        self.sim_time_ns = max(self.sim_time_ns, stamp_ns(msg.header.stamp))
+        self.sim_time_ns = max(self.sim_time_ns, msg.stamp_ns)
         detection = self.detector.detect(pixels)
         self.timing["frames"] += 1
         self.timing["detect"] += detection.detect_time
@@ -257,7 +292,7 @@ class VisionNode(ProcessNode):
                 self.get_logger().warning(f"board estimate rejected: {reason}; keeping the last path")
         self.last_reason = reason or ""
         self._diagnose(msg, level, message, detection)
-        if self.params["publish_feedback"] and self.pub_feedback.get_subscription_count() > 0:
+        if self._feedback_due(msg.stamp_ns):
             self._publish_feedback(
                 msg, pixels if pixels.ndim == 3 else np.repeat(pixels[:, :, None], 3, axis=2), message
             )
@@ -286,13 +321,13 @@ class VisionNode(ProcessNode):
             f"starts at {self.params['task_start']:.3f} s"
         )
 
-    def _publish_board(self, image: Image, base_board: np.ndarray) -> None:
+    def _publish_board(self, image: cdr.ImageView, base_board: np.ndarray) -> None:
         msg = PoseStamped()
-        msg.header.stamp, msg.header.frame_id = image.header.stamp, BASE_FRAME
+        msg.header.stamp, msg.header.frame_id = ns_stamp(image.stamp_ns), BASE_FRAME
         fill_pose(msg, base_board[:3, 3], base_board[:3, :3])
         self.pub_board.publish(msg)
 
-    def _diagnose(self, image: Image, level: str, message: str, detection) -> None:
+    def _diagnose(self, image: cdr.ImageView, level: str, message: str, detection) -> None:
         values = [
             ("markers", str(detection.markers) if detection is not None else "0"),
             ("min_markers", str(self.params["min_markers"])),
@@ -315,11 +350,18 @@ class VisionNode(ProcessNode):
                 ("pose_ms", f"{detection.pose_time * 1e3:.2f}"),
             ]
         status = diagnostic_status(f"{self.get_name()}: board", level, message, io.CAMERA_HARDWARE_ID, values)
-        self.pub_diagnostics.publish(diagnostic_array(image.header.stamp, [status]))
+        self.pub_diagnostics.publish(diagnostic_array(ns_stamp(image.stamp_ns), [status]))
 
-    def _publish_feedback(self, image: Image, pixels: np.ndarray, status: str) -> None:
-        if self.calibration is None:
-            return
+    def _feedback_due(self, stamp: int) -> bool:
+        """Whether an overlay is drawn for the image stamped ``stamp``: someone looks, at most feedback_rate_hz."""
+        if not self.params["publish_feedback"] or self.calibration is None:
+            return False
+        raw = self.pub_feedback.get_subscription_count() > 0
+        if not (raw or self.pub_feedback_compressed.get_subscription_count() > 0):
+            return False
+        return self._feedback_gate.accept(stamp)
+
+    def _publish_feedback(self, image: cdr.ImageView, pixels: np.ndarray, status: str) -> None:
         start = time.perf_counter()
         desired = np.array(self.trails["desired"]) if self.trails["desired"] else None
         actual = np.array(self.trails["actual"]) if self.trails["actual"] else None
@@ -331,9 +373,19 @@ class VisionNode(ProcessNode):
             desired_trail=desired,
             actual_trail=actual,
             trocar=self.trocar,
-            status=f"t = {stamp_ns(image.header.stamp) * 1e-9:.2f} s  {self.params['task'] or 'no task'}  {status}",
+            status=f"t = {image.stamp_ns * 1e-9:.2f} s  {self.params['task'] or 'no task'}  {status}",
         )
-        self.pub_feedback.publish(image_message(overlay, image.header.stamp, image.header.frame_id))
+        height, width = overlay.shape[:2]
+        if self.pub_feedback.get_subscription_count():
+            self.pub_feedback.publish(
+                cdr.encode_image(image.stamp_ns, image.frame_id, height, width, "rgb8", width * 3, overlay)
+            )
+        p = self.params
+        if self.pub_feedback_compressed.get_subscription_count() and self._compressed_gate.accept(image.stamp_ns):
+            stamp = ns_stamp(image.stamp_ns)
+            self.pub_feedback_compressed.publish(
+                compressed_image(overlay, stamp, image.frame_id, p["compressed_format"], p["jpeg_quality"])
+            )
         self.timing["overlay"] += time.perf_counter() - start
 
     def close(self) -> None:

@@ -41,6 +41,7 @@ __all__ = [
     "PoseView",
     "TwistStampedEncoder",
     "TwistView",
+    "UnsupportedEncodingError",
     "WrenchStampedEncoder",
     "WrenchView",
     "decode_clock",
@@ -58,6 +59,11 @@ __all__ = [
 
 class CdrError(ValueError):
     """Bytes that are not a plain-CDR message of the expected type (or values that cannot be encoded)."""
+
+
+class UnsupportedEncodingError(CdrError):
+    """A valid header of an encapsulation this codec does not read (XCDR2, parameter lists): the
+    caller falls back to rclpy's deserialization (ros.messages.RawInput)."""
 
 
 _NS = 1_000_000_000
@@ -164,8 +170,12 @@ def _encapsulation_error(data: bytes) -> CdrError:
     if len(data) < 4:
         return CdrError(f"{len(data)} bytes are too short for a CDR encapsulation header")
     ident = int.from_bytes(data[:2], "big")
-    name = _ENCAP_NAMES.get(ident, "unknown")
-    return CdrError(f"unsupported CDR encapsulation 0x{ident:04x} ({name}); only plain CDR 0x0000/0x0001 is handled")
+    name = _ENCAP_NAMES.get(ident)
+    if name is None:
+        return CdrError(f"unknown CDR encapsulation 0x{ident:04x}")
+    return UnsupportedEncodingError(
+        f"unsupported CDR encapsulation 0x{ident:04x} ({name}); only plain CDR 0x0000/0x0001 is handled"
+    )
 
 
 def _endian(data: bytes) -> str:
@@ -229,7 +239,7 @@ def _bytes(data: bytes | bytearray | memoryview) -> bytes:
 
 def _fail(kind: str, exc: Exception) -> CdrError:
     if isinstance(exc, CdrError):
-        return CdrError(f"{kind}: {exc}")
+        return type(exc)(f"{kind}: {exc}")  # an UnsupportedEncodingError stays one
     return CdrError(f"{kind}: malformed or truncated CDR data ({type(exc).__name__}: {exc})")
 
 

@@ -18,7 +18,7 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, Image, JointState
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState
 from std_msgs.msg import String
 
 from rcm_surgery.recording.qos import QosChoice
@@ -90,9 +90,12 @@ SWIVEL_LIMITS = Topic("swivel/limits", JointState, CYCLE_QOS)
 EXPERIMENT_EVENTS = Topic("experiment/events", DiagnosticArray, EVENTS_QOS)
 # camera and vision
 CAMERA_IMAGE = Topic("camera/image_raw", Image, IMAGE_QOS)
+# <image>/compressed, as image_transport's compressed plugin names and fills it (for bags and viewers)
+CAMERA_IMAGE_COMPRESSED = Topic("camera/image_raw/compressed", CompressedImage, IMAGE_QOS)
 CAMERA_INFO = Topic("camera/camera_info", CameraInfo, IMAGE_QOS)
 BOARD_POSE = Topic("vision/board_pose", PoseStamped, QoSProfile(depth=10))
 FEEDBACK_IMAGE = Topic("vision/feedback", Image, IMAGE_QOS)
+FEEDBACK_COMPRESSED = Topic("vision/feedback/compressed", CompressedImage, IMAGE_QOS)
 
 # Services (std_srvs/Trigger): the driver's mode switches and the trajectory generator's
 # registration (private to it; other nodes call it by the node's name).

@@ -12,9 +12,12 @@ import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Pose, PoseStamped, Wrench
+from geometry_msgs.msg import Pose, PoseStamped, Wrench, WrenchStamped
 from nav_msgs.msg import Path
-from sensor_msgs.msg import Image, JointState
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import CompressedImage, Image, JointState
+
+from rcm_surgery.ros import cdr
 
 # Diagnostic levels by the ROS-free names the simulator's statistics use (sim.fri).
 LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
@@ -100,17 +103,9 @@ def image_pixels(msg: Image) -> np.ndarray:
 
     Raises ValueError for other encodings or inconsistent sizes.
     """
-    channels = IMAGE_ENCODINGS.get(msg.encoding)
-    if channels is None:
-        raise ValueError(f"unsupported image encoding {msg.encoding!r} (expected one of {sorted(IMAGE_ENCODINGS)})")
-    if msg.step < msg.width * channels or len(msg.data) < msg.step * msg.height:
-        raise ValueError(f"image data of {len(msg.data)} bytes does not hold {msg.width}x{msg.height} {msg.encoding}")
-    rows = np.frombuffer(msg.data, dtype=np.uint8, count=msg.step * msg.height).reshape(msg.height, msg.step)
-    pixels = rows[:, : msg.width * channels]
-    if channels == 1:
-        return pixels
-    pixels = pixels.reshape(msg.height, msg.width, 3)
-    return pixels[:, :, ::-1] if msg.encoding == "bgr8" else pixels
+    data = np.frombuffer(msg.data, dtype=np.uint8)
+    view = cdr.ImageView(0, "", msg.height, msg.width, msg.encoding, msg.is_bigendian, msg.step, data)
+    return view_pixels(view)
 
 
 def image_message(pixels: np.ndarray, stamp: Time, frame_id: str) -> Image:
@@ -122,6 +117,41 @@ def image_message(pixels: np.ndarray, stamp: Time, frame_id: str) -> Image:
     data.frombytes(np.ascontiguousarray(pixels, dtype=np.uint8).tobytes())
     image.data = data
     return image
+
+
+COMPRESSED_FORMATS = ("jpeg", "png")
+
+
+def compressed_image(
+    pixels: np.ndarray, stamp: Time, frame_id: str, image_format: str = "jpeg", quality: int = 80
+) -> CompressedImage:
+    """A sensor_msgs/CompressedImage of (h, w, 3) RGB pixels, as image_transport's compressed plugin
+    writes it: format "rgb8; jpeg compressed bgr8" (or png), the data in BGR order."""
+    import cv2  # only the nodes that compress images need OpenCV here
+
+    if image_format not in COMPRESSED_FORMATS:
+        raise ValueError(f"image format must be one of {COMPRESSED_FORMATS}, got {image_format!r}")
+    bgr = cv2.cvtColor(np.ascontiguousarray(pixels, dtype=np.uint8), cv2.COLOR_RGB2BGR)
+    if image_format == "jpeg":
+        ok, data = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    else:
+        ok, data = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:
+        raise ValueError(f"{image_format} encoding failed")
+    msg = CompressedImage(format=f"rgb8; {image_format} compressed bgr8")
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.data = data.tobytes()
+    return msg
+
+
+def decompressed_pixels(msg: CompressedImage) -> np.ndarray:
+    """(h, w, 3) RGB pixels of a CompressedImage (jpeg or png)."""
+    import cv2
+
+    bgr = cv2.imdecode(np.frombuffer(msg.data, dtype=np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ValueError(f"cannot decode a CompressedImage of format {msg.format!r}")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
 def diagnostic_status(
@@ -138,3 +168,104 @@ def diagnostic_array(stamp: Time, statuses: Iterable[DiagnosticStatus]) -> Diagn
     msg.header.stamp = stamp
     msg.status = list(statuses)
     return msg
+
+
+# -- the per-cycle fast path: raw CDR bytes (ros.cdr), rclpy's deserialization as the fallback ----------
+def _stamp_of(header) -> int:
+    return stamp_ns(header.stamp)
+
+
+def joint_state_view(data: bytes, decoder: cdr.JointStateDecoder | None = None) -> cdr.JointStateView:
+    """A raw JointState (with ``decoder``: checked to carry its names); CdrError says why it is unusable."""
+    try:
+        return decoder.decode(data) if decoder is not None else cdr.decode_joint_state(data)
+    except cdr.UnsupportedEncodingError:
+        msg = deserialize_message(data, JointState)
+        view = cdr.JointStateView(
+            _stamp_of(msg.header),
+            msg.header.frame_id,
+            tuple(msg.name),
+            np.array(msg.position, dtype=float),
+            np.array(msg.velocity, dtype=float),
+            np.array(msg.effort, dtype=float),
+        )
+        if decoder is not None and view.names != decoder.names:
+            expected = list(decoder.names)
+            raise cdr.CdrError(f"JointState names {list(view.names)} differ from the expected {expected}") from None
+        return view
+
+
+def pose_view(data: bytes) -> cdr.PoseView:
+    """A raw PoseStamped; CdrError says why it is unusable."""
+    try:
+        return cdr.decode_pose_stamped(data)
+    except cdr.UnsupportedEncodingError:
+        msg = deserialize_message(data, PoseStamped)
+        p, o = msg.pose.position, msg.pose.orientation
+        return cdr.PoseView(
+            _stamp_of(msg.header), msg.header.frame_id, np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w])
+        )
+
+
+def wrench_view(data: bytes) -> cdr.WrenchView:
+    """A raw WrenchStamped; CdrError says why it is unusable."""
+    try:
+        return cdr.decode_wrench_stamped(data)
+    except cdr.UnsupportedEncodingError:
+        msg = deserialize_message(data, WrenchStamped)
+        f, t = msg.wrench.force, msg.wrench.torque
+        return cdr.WrenchView(
+            _stamp_of(msg.header), msg.header.frame_id, np.array([f.x, f.y, f.z]), np.array([t.x, t.y, t.z])
+        )
+
+
+def image_view(data: bytes) -> cdr.ImageView:
+    """A raw Image without copying its pixels; CdrError says why it is unusable."""
+    try:
+        return cdr.decode_image(data)
+    except cdr.UnsupportedEncodingError:
+        msg = deserialize_message(data, Image)
+        return cdr.ImageView(
+            _stamp_of(msg.header),
+            msg.header.frame_id,
+            msg.height,
+            msg.width,
+            msg.encoding,
+            msg.is_bigendian,
+            msg.step,
+            np.frombuffer(msg.data, dtype=np.uint8),
+        )
+
+
+def view_pixels(view: cdr.ImageView) -> np.ndarray:
+    """The pixels of a raw image view (see ``image_pixels``), without copying rgb8 data."""
+    channels = IMAGE_ENCODINGS.get(view.encoding)
+    if channels is None:
+        raise ValueError(f"unsupported image encoding {view.encoding!r} (expected one of {sorted(IMAGE_ENCODINGS)})")
+    if view.step < view.width * channels or len(view.data) < view.step * view.height:
+        raise ValueError(
+            f"image data of {len(view.data)} bytes does not hold {view.width}x{view.height} {view.encoding}"
+        )
+    rows = view.data[: view.step * view.height].reshape(view.height, view.step)
+    pixels = rows[:, : view.width * channels]
+    if channels == 1:
+        return pixels
+    pixels = pixels.reshape(view.height, view.width, 3)
+    return pixels[:, :, ::-1] if view.encoding == "bgr8" else pixels
+
+
+def finite_values(values: np.ndarray, count: int, what: str) -> np.ndarray:
+    """``values`` if it holds ``count`` finite numbers, else ValueError (a node's input check)."""
+    if len(values) != count or not np.isfinite(values).all():
+        raise ValueError(f"{what} must be {count} finite values, got {len(values)}: {np.asarray(values).tolist()}")
+    return values
+
+
+def state_arrays(view: cdr.JointStateView) -> tuple[np.ndarray, np.ndarray]:
+    """(q, q_dot) of a state message (names checked by its decoder): 7 finite positions and velocities."""
+    return finite_values(view.position, 7, "joint positions"), finite_values(view.velocity, 7, "joint velocities")
+
+
+def pose_of(view: cdr.PoseView) -> tuple[np.ndarray, np.ndarray]:
+    """(position, rotation matrix) of a PoseStamped view; rejects non-finite values or a non-unit quaternion."""
+    return finite_values(view.position, 3, "position"), quaternion_matrix(view.orientation)

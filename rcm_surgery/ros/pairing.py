@@ -14,6 +14,41 @@ from rcm_surgery.ros.parameters import SYNCHRONIZATION
 MAX_PENDING = 64  # cycles kept waiting for a partner message
 
 
+class CyclesAhead:
+    """The cycles a time-driven output computes when state k arrives (docs/architecture.md, "Timing").
+
+    Cycle k + 1, ahead, so that it is already there when state k + 1 goes out: the desired pose
+    and the operator's wrench leave the critical path, which keeps only the torque controllers.
+    And cycle k itself when it has not been computed yet (the first state, or a state the
+    realtime driver skipped). The control period is the smallest step seen between states;
+    a stamp going back (a new run) starts over. A state received again (the lockstep driver
+    repeats state 0 until every input has joined) sets ``repeated``: the node then sends its
+    outputs for it again, unchanged, since the first ones may have gone out before discovery.
+    """
+
+    def __init__(self) -> None:
+        self.period: int | None = None
+        self.last_state: int | None = None
+        self.computed = -1  # the last cycle stamp handed out
+        self.repeated = False
+
+    def due(self, stamp: int) -> list[int]:
+        """Cycle stamps to compute now, in order, for the state stamped ``stamp`` (ns)."""
+        self.repeated = stamp == self.last_state
+        if self.last_state is not None and stamp < self.last_state:
+            self.period, self.computed = None, -1
+        elif self.last_state is not None and stamp > self.last_state:
+            step = stamp - self.last_state
+            self.period = step if self.period is None else min(self.period, step)
+        self.last_state = stamp
+        cycles = [stamp] if stamp > self.computed else []
+        if self.period is not None and stamp + self.period > self.computed:
+            cycles.append(stamp + self.period)
+        if cycles:
+            self.computed = cycles[-1]
+        return cycles
+
+
 class StampPairing:
     """Calls ``on_complete(*items)`` once per state stamp; ``slots[0]`` is the state."""
 

@@ -179,6 +179,19 @@ def board_from_parameters(params: ValidatedParameters) -> BoardSpec:
     )
 
 
+COMPRESSED_PARAMETERS = (
+    ParameterSpec(
+        "compressed_rate_hz",
+        5.0,
+        "frames per sim s on <image>/compressed (for bags and viewers), when someone subscribes; 0 = every frame",
+        low=0.0,
+        high=240.0,
+    ),
+    ParameterSpec("compressed_format", "jpeg", "jpeg | png", check=one_of(("jpeg", "png"))),
+    ParameterSpec("jpeg_quality", 80, "JPEG quality (1-100)", low=1, high=100),
+)
+
+
 SYNCHRONIZATION = ("exact", "latest")
 INPUT_SYNCHRONIZATION = ParameterSpec(
     "input_synchronization",

@@ -39,6 +39,7 @@ class StreamStats:
     total_cycles: int = 0
     total_missed: int = 0
     invalid: int = 0
+    late: int = 0  # inputs that came after a newer one was applied (ignored)
     last_stamp_ns: int | None = None
     histogram: np.ndarray = field(default_factory=lambda: np.zeros(HISTOGRAM_BINS + 1, dtype=np.int64))
 
@@ -95,5 +96,6 @@ class StreamStats:
             ("consecutive_missed", str(self.consecutive_missed)),
             ("cycles", str(self.total_cycles)),
             ("invalid_commands", str(self.invalid)),
+            ("late_commands", str(self.late)),
             ("quality", self.quality),
         ]

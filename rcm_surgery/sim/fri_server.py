@@ -20,6 +20,7 @@ from rcm_surgery.sim.lwr import AppliedWrench, Measurement, SimulatedLWR
 from rcm_surgery.sim.modes import TORQUE_INPUTS, ModeSupervisor
 
 INPUTS = ("task_torque", "nullspace_torque", "operator_wrench")
+INBOX_SIZE = 8  # inputs kept per stream for cycles not stepped yet (the operator's wrench comes a cycle ahead)
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,10 @@ class FriServer:
         self.streams = {name: StreamStats(name) for name in INPUTS}
         self.commands = {name: np.zeros(7) for name in TORQUE_INPUTS}
         self.wrench: AppliedWrench | None = None
+        # Inputs by the stamp of the cycle they answer, until that cycle is stepped; and the stamp of
+        # the input each stream applies now (FRI: the last one received, however late).
+        self._inbox: dict[str, dict[int, object]] = {name: {} for name in INPUTS}
+        self._applied: dict[str, int] = dict.fromkeys(INPUTS, -1)
         self.trocar_registered = False
         self.saturated_cycles = 0
         self.cycle = 0
@@ -120,8 +125,7 @@ class FriServer:
         if reason is not None:
             self.reject(name, reason)
             return reason
-        self.commands[name] = np.array(effort, dtype=float)
-        self._received(name, stamp, latency_s)
+        self._received(name, stamp, np.array(effort, dtype=float), latency_s)
         return None
 
     def apply_wrench(
@@ -140,8 +144,9 @@ class FriServer:
         if reason is not None:
             self.reject("operator_wrench", reason)
             return reason
-        self.wrench = AppliedWrench(body, np.array(values[:3]), np.array(values[3:]))
-        self._received("operator_wrench", stamp, latency_s)
+        self._received(
+            "operator_wrench", stamp, AppliedWrench(body, np.array(values[:3]), np.array(values[3:])), latency_s
+        )
         return None
 
     def reject(self, name: str, reason: str) -> None:
@@ -153,18 +158,38 @@ class FriServer:
             if self.mode == "operative":
                 self.hold(f"invalid {name} command: {reason}")
 
-    def _received(self, name: str, stamp: int, latency_s: float) -> None:
-        stats = self.streams[name]
-        if stamp == self.stamp_ns and stats.last_stamp_ns != stamp:  # the first answer to the current state
+    def _received(self, name: str, stamp: int, value: object, latency_s: float) -> None:
+        """Keep an input for the cycle it answers; one for a cycle already stepped applies at once if newer."""
+        stats, inbox = self.streams[name], self._inbox[name]
+        if stamp == self.stamp_ns and stamp not in inbox:  # the first answer to the current state
             stats.record_latency(latency_s)
-        stats.last_stamp_ns = stamp
+        stats.last_stamp_ns = stamp if stats.last_stamp_ns is None else max(stats.last_stamp_ns, stamp)
+        if stamp >= self.stamp_ns:
+            inbox[stamp] = value
+            if len(inbox) > INBOX_SIZE:
+                del inbox[max(inbox)]  # a flood of future stamps keeps the nearest cycles
+        elif stamp > self._applied[name]:  # late, but the newest there is (FRI re-uses the last command)
+            self._apply(name, stamp, value)
+        else:
+            stats.late += 1
+
+    def _apply(self, name: str, stamp: int, value: object) -> None:
+        self._applied[name] = stamp
+        if name == "operator_wrench":
+            self.wrench = value
+        else:
+            self.commands[name] = value
 
     def set_trocar(self, point: Sequence[float]) -> None:
         self.trocar_registered = len(point) == 3 and all(math.isfinite(v) for v in point)
 
     def answered(self, name: str) -> bool:
         """Whether ``name`` has answered the current state."""
-        return self.streams[name].last_stamp_ns == self.stamp_ns
+        return self.stamp_ns in self._inbox[name]
+
+    def alive(self, name: str) -> bool:
+        """Whether ``name`` answered within the last ``watchdog_cycles`` cycles."""
+        return self.streams[name].alive(self.watchdog_cycles)
 
     # -- the cycle --------------------------------------------------------------------------
     def advance(self, required: Sequence[str]) -> None:
@@ -175,10 +200,15 @@ class FriServer:
         """
         stamp = self.stamp_ns
         for name in INPUTS:
-            stats = self.streams[name]
+            stats, inbox = self.streams[name], self._inbox[name]
+            on_time = stamp in inbox
+            if on_time:
+                self._apply(name, stamp, inbox.pop(stamp))
+            for old in [s for s in inbox if s < stamp]:
+                del inbox[old]
             if stats.last_stamp_ns is None and name not in required:
                 continue
-            stats.record_cycle(stats.last_stamp_ns == stamp)
+            stats.record_cycle(on_time)
         reason = self.supervisor.watchdog(self.streams, self.watchdog_cycles, self.robot.near_joint_limit)
         if reason is not None:
             self.hold(reason)

@@ -82,6 +82,9 @@ class SimulatedLWR:
         self._last_tau = np.zeros(7)
         self.torque_limit = self.model.limits.effort
         self._gravity_data = mujoco.MjData(self.world.model)
+        self._body_ids: dict[str, int] = {}
+        self._zero = np.zeros(7)
+        self._model_error = bool(np.any(self.world.profile.mass_scale != 1.0))
 
     # -- configuration ---------------------------------------------------------------------
     def reset(self, q: np.ndarray) -> None:
@@ -119,7 +122,9 @@ class SimulatedLWR:
         m, d = self.world.model, self.data
         qfrc = np.zeros(m.nv)
         for wrench in wrenches:
-            body = self.world.body_id(wrench.body)
+            body = self._body_ids.get(wrench.body)
+            if body is None:
+                body = self._body_ids[wrench.body] = self.world.body_id(wrench.body)
             rotation = d.xmat[body].reshape(3, 3)
             mujoco.mj_applyFT(m, d, rotation @ wrench.force, rotation @ wrench.torque, d.xpos[body], body, qfrc)
         return qfrc
@@ -141,8 +146,8 @@ class SimulatedLWR:
         q = self.q
         profile = self.world.profile
         estimate = -self._qfrc_external[self.world.dof_index]
-        if np.any(profile.mass_scale != 1.0):
-            estimate = estimate + self._plant_gravity(q) - self.model.coriolis_gravity(q, np.zeros(7))
+        if self._model_error:
+            estimate = estimate + self._plant_gravity(q) - self.model.coriolis_gravity(q, self._zero, validate=False)
         return estimate + profile.external_torque_bias + self.rng.normal(0.0, 1.0, 7) * profile.torque_noise_std
 
     def control(
@@ -150,9 +155,9 @@ class SimulatedLWR:
     ) -> tuple[np.ndarray, bool]:
         """(tau_c, saturated) for ``mode``: Eq. 8 in operative, C q_dot + g in manual, the joint hold in hold."""
         q, dq = self.q, self.dq
-        compensation = self.model.coriolis_gravity(q, dq)
+        compensation = self.model.coriolis_gravity(q, dq, validate=False)  # the plant's own state
         if mode == "operative":
-            tau_ext = external_estimate if self.settings.compensate_external_torque else np.zeros(7)
+            tau_ext = external_estimate if self.settings.compensate_external_torque else self._zero
             return control_torque(task_torque, nullspace_torque, compensation, tau_ext, self.torque_limit)
         if mode == "manual":
             tau = manual_torque(compensation, dq, self.settings.manual_damping)
@@ -193,7 +198,9 @@ class SimulatedLWR:
     def near_joint_limit(self) -> str | None:
         """Which joint is within ``limit_margin`` of a position limit, if any."""
         q, lim, margin = self.q, self.model.limits, self.settings.limit_margin
-        for i, name in enumerate(self.model.joint_names):
-            if q[i] < lim.lower[i] + margin or q[i] > lim.upper[i] - margin:
-                return f"{name} at {np.degrees(q[i]):.1f} deg, within {np.degrees(margin):.1f} deg of its limit"
-        return None
+        near = (q < lim.lower + margin) | (q > lim.upper - margin)
+        if not near.any():  # the common case, checked every operative cycle
+            return None
+        i = int(np.argmax(near))
+        name = self.model.joint_names[i]
+        return f"{name} at {np.degrees(q[i]):.1f} deg, within {np.degrees(margin):.1f} deg of its limit"

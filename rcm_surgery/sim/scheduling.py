@@ -7,9 +7,7 @@ clock like FRI, whatever has arrived.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-
-from rcm_surgery.sim.fri import StreamStats
+from collections.abc import Callable, Sequence
 
 REPUBLISH_S = 0.2  # wall s between repeats of state 0 while the inputs are still joining
 
@@ -28,14 +26,10 @@ class LockstepSchedule:
         self.timeout_s = float(timeout_s)
         self.started = not self.required
 
-    def ready(self, streams: Mapping[str, StreamStats], stamp: int, watchdog_cycles: int) -> bool:
-        """Whether every awaited input has answered the state stamped ``stamp``."""
-        for name in self.required:
-            stats = streams[name]
-            awaited = not self.started or stats.alive(watchdog_cycles)
-            if awaited and stats.last_stamp_ns != stamp:
-                return False
-        return True
+    def ready(self, answered: Callable[[str], bool], alive: Callable[[str], bool]) -> bool:
+        """Whether every awaited input has ``answered`` the current state (an input is awaited unless, after
+        the start, it is no longer ``alive``)."""
+        return all(answered(name) or (self.started and not alive(name)) for name in self.required)
 
     def on_watch(self, waited_s: float) -> str | None:
         """What to do after waiting ``waited_s`` wall s for the current state's inputs:
@@ -46,3 +40,40 @@ class LockstepSchedule:
 
     def stepped(self) -> None:
         self.started = True
+
+
+class RealtimeSchedule:
+    """Steps due on a monotonic wall clock (times in s): the simulated robot never slows down, like a real arm.
+
+    ``due(now)`` is the number of control periods that have elapsed since the last step: 1 on
+    time; more when the stepping itself was late, and then the physics catches up (sim time keeps
+    the wall clock) while the extra periods are counted as ``overruns``. Nothing is stretched:
+    after ``start``, cycle k steps at ``origin + (k + 1) period``, never later than the wall allows.
+    """
+
+    def __init__(self, period_s: float) -> None:
+        if not period_s > 0.0:
+            raise ValueError(f"period must be positive, got {period_s}")
+        self.period_s = float(period_s)
+        self.origin: float | None = None
+        self.steps = 0
+        self.overruns = 0
+
+    def start(self, now: float) -> None:
+        self.origin, self.steps, self.overruns = now, 0, 0
+
+    def next_deadline(self) -> float:
+        """Wall time (s) at which the next cycle is due."""
+        return self.origin + (self.steps + 1) * self.period_s
+
+    def due(self, now: float) -> int:
+        """Cycles to step now (0 before the next deadline)."""
+        return max(0, int((now - self.origin) / self.period_s) - self.steps)
+
+    def stepped(self, cycles: int) -> None:
+        self.steps += cycles
+        self.overruns += max(0, cycles - 1)
+
+    def sim_lag(self, now: float) -> float:
+        """Wall time (s) by which the stepped sim time lags the wall clock (< one period when on time)."""
+        return (now - self.origin) - self.steps * self.period_s

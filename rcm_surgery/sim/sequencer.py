@@ -11,6 +11,7 @@ out, so that their effect lands at a fixed cycle (docs/architecture.md, "Timing"
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,8 +60,18 @@ class ExperimentSequencer:
         self.push: tuple[float, Action] | None = None  # (start, s after the operative switch; the push)
         self._last_time: float | None = None
 
-    def cycle(self, t: float, state: RobotState) -> OperatorCycle:
-        """The operator at sim time ``t`` (s) for the measured ``state``; raises ExperimentError."""
+    def cycle(self, t: float, state: RobotState | Callable[[], RobotState]) -> OperatorCycle:
+        """The operator at sim time ``t`` (s) for the measured ``state``; raises ExperimentError.
+
+        ``state`` may be a function giving it: it is then evaluated only when a hand acts (guiding,
+        pushing), so that the cycles in between cost no kinematics."""
+        if callable(state):
+            measure = state
+        else:
+
+            def measure() -> RobotState:
+                return state
+
         hand = self.experiment.hand
         out = OperatorCycle("tool_tip", np.zeros(3))
         period, self._last_time = (t - self._last_time if self._last_time is not None else 0.0), t
@@ -73,9 +84,10 @@ class ExperimentSequencer:
                 raise ExperimentError(
                     f"the tool tip did not reach the incision within {hand.timeout} s of hand-guiding"
                 )
-            tip_velocity = state.tip_twist[:3]
-            out.force = self.hand.force(state.tip_position, tip_velocity, self.incision)
-            close = np.linalg.norm(self.incision - state.tip_position) < hand.tolerance
+            now = measure()
+            tip_velocity = now.tip_twist[:3]
+            out.force = self.hand.force(now.tip_position, tip_velocity, self.incision)
+            close = np.linalg.norm(self.incision - now.tip_position) < hand.tolerance
             slow = np.linalg.norm(tip_velocity) < SETTLED_SPEED
             self.settled_since = (self.settled_since or t) if close and slow else None
             if self.settled_since is not None and t - self.settled_since >= hand.settle_time:
@@ -85,7 +97,7 @@ class ExperimentSequencer:
             while self.timeline and self.timeline[0].at <= elapsed + 1e-9:
                 action = self.timeline.popleft()
                 out.steps.append(Step(action.kind, action))
-            out.body, out.force = self._push_force(state, elapsed)
+            out.body, out.force = self._push_force(measure, elapsed)
         return out
 
     def start_operative(self, t: float) -> None:
@@ -99,7 +111,7 @@ class ExperimentSequencer:
     def finish(self) -> None:
         self.phase = "done"
 
-    def _push_force(self, state: RobotState, elapsed: float) -> tuple[str, np.ndarray]:
+    def _push_force(self, measure: Callable[[], RobotState], elapsed: float) -> tuple[str, np.ndarray]:
         if self.push is None:
             return "tool_tip", np.zeros(3)
         started, action = self.push
@@ -108,5 +120,5 @@ class ExperimentSequencer:
         if elapsed - started > float(a["duration"]):
             self.push = None
             return "tool_tip", np.zeros(3)
-        force = push_force(state, a["direction"], float(a["force"]), envelope, self.experiment.hand_damping)
+        force = push_force(measure(), a["direction"], float(a["force"]), envelope, self.experiment.hand_damping)
         return a["body"], force
