@@ -67,7 +67,9 @@ class SourceTree:
     def command(self, executable: str, *args: str) -> list[str]:
         """The tree's executable, run by this venv's Python, with ``args``."""
         module, function = self.entry_points[executable].split(":")
-        code = f"import sys; from {module} import {function}; sys.exit({function}())"
+        # `python -c` puts the working directory first on sys.path: the tree's root goes before it.
+        code = f"import sys; sys.path.insert(0, {str(self.root)!r}); "
+        code += f"from {module} import {function}; sys.exit({function}())"
         return [sys.executable, "-c", code, *args]
 
     def config(self, name: str) -> str:

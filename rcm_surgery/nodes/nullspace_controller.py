@@ -17,7 +17,7 @@ from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
 from rcm_surgery.ros.messages import finite_values, joint_state_view, state_arrays
 from rcm_surgery.ros.pairing import StampPairing
-from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters
+from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters, default_from
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
 from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
 
@@ -32,50 +32,24 @@ def _above_min(value: float, current: dict) -> str | None:
     return None if value > current["swivel_min"] else f"swivel_max ({value}) must be above swivel_min"
 
 
+def _core(name: str, description: str, **limits: Any) -> ParameterSpec:
+    return default_from(DEFAULTS, name, description, **limits)
+
+
+PI = math.pi
 PARAMETERS = (
     INPUT_SYNCHRONIZATION,
     *REALTIME_PARAMETERS,
-    ParameterSpec(
-        "swivel_min",
-        DEFAULTS.swivel_min,
-        "psi_min_f, working lower limit (rad)",
-        low=-math.pi,
-        high=math.pi,
-        check=_below_max,
-    ),
-    ParameterSpec(
-        "swivel_max",
-        DEFAULTS.swivel_max,
-        "psi_max_f, working upper limit (rad)",
-        low=-math.pi,
-        high=math.pi,
-        check=_above_min,
-    ),
-    ParameterSpec("k_psi", DEFAULTS.k_psi, "swivel stiffness k_psi (N/rad), Eq. 14", low=0.0, high=10000.0),
-    ParameterSpec(
-        "d_psi", DEFAULTS.d_psi, "swivel damping d_psi beyond the limits (N s/rad), Eq. 14", low=0.0, high=1000.0
-    ),
-    ParameterSpec(
-        "d_psi_free",
-        DEFAULTS.d_psi_free,
-        "extension: swivel damping between the limits (N s/rad); paper: 0",
-        low=0.0,
-        high=1000.0,
-    ),
-    ParameterSpec(
-        "compliance_enabled", DEFAULTS.compliance_enabled, "False sets F_psi_z = 0 (Experiment 1 after 105 s)"
-    ),
-    ParameterSpec(
-        "use_feasible_range",
-        DEFAULTS.use_feasible_range,
-        "clamp the working limits into the feasible interval holding psi",
-    ),
-    ParameterSpec(
-        "feasible_margin", DEFAULTS.feasible_margin, "rad kept between working and feasible limits", low=0.0, high=1.0
-    ),
-    ParameterSpec(
+    _core("swivel_min", "psi_min_f, working lower limit (rad)", low=-PI, high=PI, check=_below_max),
+    _core("swivel_max", "psi_max_f, working upper limit (rad)", low=-PI, high=PI, check=_above_min),
+    _core("k_psi", "swivel stiffness k_psi (N/rad), Eq. 14", low=0.0, high=10000.0),
+    _core("d_psi", "swivel damping d_psi beyond the limits (N s/rad), Eq. 14", low=0.0, high=1000.0),
+    _core("d_psi_free", "extension: swivel damping between the limits (N s/rad); paper: 0", low=0.0, high=1000.0),
+    _core("compliance_enabled", "False sets F_psi_z = 0 (Experiment 1 after 105 s)"),
+    _core("use_feasible_range", "clamp the working limits into the feasible interval holding psi"),
+    _core("feasible_margin", "rad kept between working and feasible limits", low=0.0, high=1.0),
+    _core(
         "feasible_period",
-        DEFAULTS.feasible_period,
         "sim s between computations of the feasible swivel range (0 = every cycle)",
         low=0.0,
         high=1.0,

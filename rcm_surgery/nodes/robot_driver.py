@@ -135,13 +135,7 @@ PARAMETERS = (
         "initial_arm_configuration", [1, -1, 1], "GC2 GC4 GC6 signs of the initial arm", read_only=True, length=3
     ),
     ParameterSpec("diagnostics_period", 0.1, "sim seconds between /diagnostics messages", low=0.002, high=60.0),
-    ParameterSpec(
-        "clock_period",
-        0.01,
-        "sim seconds between /clock messages (0 = every cycle): the other nodes' ROS time resolution",
-        low=0.0,
-        high=1.0,
-    ),
+    ParameterSpec("clock_period", 0.01, "sim s between /clock messages (0 = every cycle)", low=0.0, high=1.0),
     *REALTIME_PARAMETERS,
     ParameterSpec("max_sim_time", 0.0, "stop the process at this sim time (s); 0 = never", low=0.0, high=1e7),
 )

@@ -38,7 +38,7 @@ from rcm_surgery.ros.messages import (
     state_arrays,
 )
 from rcm_surgery.ros.pairing import CyclesAhead
-from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of
+from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, default_from, one_of
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
 from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
 
@@ -51,50 +51,22 @@ def _insertion_order(value: float, current: dict) -> str | None:
     return None
 
 
+def _core(name: str, description: str, **limits: Any) -> ParameterSpec:
+    return default_from(DEFAULTS, name, description, **limits)
+
+
 PARAMETERS = (
     *REALTIME_PARAMETERS,
-    ParameterSpec(
-        "max_velocity",
-        DEFAULTS.max_velocity.tolist(),
-        "per-axis Cartesian velocity limit (m/s); paper 0.3",
-        low=1e-4,
-        high=2.0,
-        length=3,
+    _core("max_velocity", "per-axis Cartesian velocity limit (m/s); paper 0.3", low=1e-4, high=2.0, length=3),
+    _core(
+        "max_acceleration", "per-axis Cartesian acceleration limit (m/s^2); paper 0.3", low=1e-4, high=10.0, length=3
     ),
-    ParameterSpec(
-        "max_acceleration",
-        DEFAULTS.max_acceleration.tolist(),
-        "per-axis Cartesian acceleration limit (m/s^2); paper 0.3",
-        low=1e-4,
-        high=10.0,
-        length=3,
+    _core("min_insertion", "targets closer to the trocar are refused (m)", low=0.0, high=0.5, check=_insertion_order),
+    _core(
+        "max_insertion", "targets deeper below the trocar are refused (m)", low=0.0, high=1.0, check=_insertion_order
     ),
-    ParameterSpec(
-        "min_insertion",
-        DEFAULTS.min_insertion,
-        "targets closer to the trocar are refused (m)",
-        low=0.0,
-        high=0.5,
-        check=_insertion_order,
-    ),
-    ParameterSpec(
-        "max_insertion",
-        DEFAULTS.max_insertion,
-        "targets deeper below the trocar are refused (m)",
-        low=0.0,
-        high=1.0,
-        check=_insertion_order,
-    ),
-    ParameterSpec(
-        "max_tilt",
-        DEFAULTS.max_tilt,
-        "max angle between target direction and registered tool axis (rad)",
-        low=0.0,
-        high=math.pi,
-    ),
-    ParameterSpec(
-        "shaft_margin", DEFAULTS.shaft_margin, "shaft length kept between trocar and flange (m)", low=0.0, high=0.5
-    ),
+    _core("max_tilt", "max angle between target direction and registered tool axis (rad)", low=0.0, high=math.pi),
+    _core("shaft_margin", "shaft length kept between trocar and flange (m)", low=0.0, high=0.5),
     ParameterSpec(
         "orientation_reference",
         "desired",

@@ -579,36 +579,36 @@ class PoseStampedEncoder(_StampedDoublesEncoder):
         return self._pack(stamp_ns, None, _three(position, "position") + _three(orientation_xyzw, "orientation", 4))
 
 
-class TwistStampedEncoder(_StampedDoublesEncoder):
-    """geometry_msgs/TwistStamped with a fixed frame_id."""
+class _VectorPairEncoder(_StampedDoublesEncoder):
+    """A header and two 3-vectors (Twist: linear, angular; Wrench: force, torque)."""
 
     __slots__ = ()
     _COUNT = 6
-    _KIND = "TwistStamped"
-
-    def encode(
-        self, stamp_ns: int, linear: Sequence[float] | np.ndarray, angular: Sequence[float] | np.ndarray
-    ) -> bytes:
-        """The message bytes."""
-        return self._pack(stamp_ns, None, _three(linear, "linear") + _three(angular, "angular"))
-
-
-class WrenchStampedEncoder(_StampedDoublesEncoder):
-    """geometry_msgs/WrenchStamped; the frame changes at run time (tool_tip / lwr_link_4), hence ``frame_id``."""
-
-    __slots__ = ()
-    _COUNT = 6
-    _KIND = "WrenchStamped"
 
     def encode(
         self,
         stamp_ns: int,
-        force: Sequence[float] | np.ndarray,
-        torque: Sequence[float] | np.ndarray,
+        first: Sequence[float] | np.ndarray,
+        second: Sequence[float] | np.ndarray,
         frame_id: str | None = None,
     ) -> bytes:
         """The message bytes, in ``frame_id`` if given, else the constructor's frame."""
-        return self._pack(stamp_ns, frame_id, _three(force, "force") + _three(torque, "torque"))
+        return self._pack(stamp_ns, frame_id, _three(first, "first vector") + _three(second, "second vector"))
+
+
+class TwistStampedEncoder(_VectorPairEncoder):
+    """geometry_msgs/TwistStamped: ``encode(stamp_ns, linear, angular)``."""
+
+    __slots__ = ()
+    _KIND = "TwistStamped"
+
+
+class WrenchStampedEncoder(_VectorPairEncoder):
+    """geometry_msgs/WrenchStamped: ``encode(stamp_ns, force, torque, frame_id=None)``; the frame changes at
+    run time (tool_tip / lwr_link_4)."""
+
+    __slots__ = ()
+    _KIND = "WrenchStamped"
 
 
 class PointStampedEncoder(_StampedDoublesEncoder):

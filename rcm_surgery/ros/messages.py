@@ -195,28 +195,37 @@ def joint_state_view(data: bytes, decoder: cdr.JointStateDecoder | None = None) 
         return view
 
 
+def _xyz(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z])
+
+
+def _decoded(data: bytes, decode, msg_type: type, view_of):
+    """``decode(data)``; an encoding the codec does not read is deserialized by rclpy and made a view."""
+    try:
+        return decode(data)
+    except cdr.UnsupportedEncodingError:
+        return view_of(deserialize_message(data, msg_type))
+
+
 def pose_view(data: bytes) -> cdr.PoseView:
     """A raw PoseStamped; CdrError says why it is unusable."""
-    try:
-        return cdr.decode_pose_stamped(data)
-    except cdr.UnsupportedEncodingError:
-        msg = deserialize_message(data, PoseStamped)
-        p, o = msg.pose.position, msg.pose.orientation
+
+    def view_of(m: PoseStamped) -> cdr.PoseView:
+        o = m.pose.orientation
         return cdr.PoseView(
-            _stamp_of(msg.header), msg.header.frame_id, np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w])
+            _stamp_of(m.header), m.header.frame_id, _xyz(m.pose.position), np.array([o.x, o.y, o.z, o.w])
         )
+
+    return _decoded(data, cdr.decode_pose_stamped, PoseStamped, view_of)
 
 
 def wrench_view(data: bytes) -> cdr.WrenchView:
     """A raw WrenchStamped; CdrError says why it is unusable."""
-    try:
-        return cdr.decode_wrench_stamped(data)
-    except cdr.UnsupportedEncodingError:
-        msg = deserialize_message(data, WrenchStamped)
-        f, t = msg.wrench.force, msg.wrench.torque
-        return cdr.WrenchView(
-            _stamp_of(msg.header), msg.header.frame_id, np.array([f.x, f.y, f.z]), np.array([t.x, t.y, t.z])
-        )
+
+    def view_of(m: WrenchStamped) -> cdr.WrenchView:
+        return cdr.WrenchView(_stamp_of(m.header), m.header.frame_id, _xyz(m.wrench.force), _xyz(m.wrench.torque))
+
+    return _decoded(data, cdr.decode_wrench_stamped, WrenchStamped, view_of)
 
 
 def image_view(data: bytes) -> cdr.ImageView:

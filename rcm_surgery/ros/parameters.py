@@ -41,6 +41,12 @@ class ParameterSpec:
     length: int | None = None  # required number of values of an array parameter
 
 
+def default_from(defaults: object, name: str, description: str, **limits: Any) -> ParameterSpec:
+    """The spec of a parameter whose default is the field ``name`` of a core dataclass instance (its one source)."""
+    value = getattr(defaults, name)
+    return ParameterSpec(name, value.tolist() if hasattr(value, "tolist") else value, description, **limits)
+
+
 def one_of(options: Sequence[str]) -> Check:
     """A check accepting only ``options``."""
 
