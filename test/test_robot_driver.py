@@ -258,9 +258,7 @@ def test_realtime_keeps_the_wall_clock_counts_a_slow_controller_and_holds(domain
     with processes(commands, ros_env(domain), tmp_path) as procs:
         probe.spin_until(lambda: _stream_status(diagnostics, "task_torque", min_cycles=500) is not None, 60, "answers")
         _publish_trocar(probe)  # latched: the driver gets it once both have discovered each other
-        probe.spin_until(
-            lambda: probe.call(Trigger, "/lwr/switch_to_operative").success, 20, "the switch to operative"
-        )
+        probe.spin_until(lambda: probe.call(Trigger, "/lwr/switch_to_operative").success, 20, "the switch to operative")
         probe.spin_until(lambda: modes and modes[-1].data == "operative", 10, "operative")
         before = _stream_status(diagnostics, "task_torque", min_cycles=0)
         request = SetParameters.Request(parameters=[Parameter("answer_delay", value=0.025).to_parameter_msg()])
