@@ -8,8 +8,11 @@ Configurations (each run until the operator ends the run; ``--only`` picks some)
   wall second and every process's CPU time per control cycle (CPU seconds / cycles).
 - ``lockstep_vision`` / ``lockstep_vision_composed``: experiment2_short (realistic profile) with camera,
   vision and recorder, the control graph in separate processes / composed in one.
-- ``realtime_500hz_vision``: the same in realtime at 500 Hz, separate processes: missed-cycle
-  fraction per stream, state-to-command latency p50 / p99 (the driver's histogram).
+- ``realtime_500hz`` / ``realtime_500hz_composed``: the control graph in realtime at 500 Hz
+  (config/realtime.yaml), separate / composed: missed-cycle fraction per stream, state-to-command
+  latency p50 / p99 (the driver's histogram), overruns of the driver's own tick.
+- ``realtime_500hz_vision``: experiment2_short with camera, vision and recorder in realtime at 500 Hz,
+  separate processes; ``..._control_box``: the same with the driver and both controllers in one process.
 - ``realtime_1khz_composed``: the control graph composed in realtime at 1 kHz.
 - ``--curve``: missed cycles vs control rate (250, 500, 1000 Hz), separate and composed.
 
@@ -29,13 +32,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from benchlib import GraphSpec, add_against_argument, calibrate, machine, ratio, run_graph, save, source_trees
 
+from rcm_surgery.tools.control_graph import CONTROL_BOX  # the installed (this) checkout
+
 VISION = {"experiment": "experiment2_short", "profile": "realistic", "vision": True, "recorder": True}
 CONFIGURATIONS = {
     "lockstep_separate": GraphSpec(),
     "lockstep_composed": GraphSpec(composed=True),
     "lockstep_vision": GraphSpec(**VISION),
     "lockstep_vision_composed": GraphSpec(composed=True, **VISION),
+    "realtime_500hz": GraphSpec(synchronization="realtime"),
+    "realtime_500hz_composed": GraphSpec(synchronization="realtime", composed=True),
     "realtime_500hz_vision": GraphSpec(synchronization="realtime", **VISION),
+    "realtime_500hz_vision_control_box": GraphSpec(synchronization="realtime", composed=CONTROL_BOX, **VISION),
     "realtime_1khz_composed": GraphSpec(synchronization="realtime", rate_hz=1000.0, composed=True),
 }
 CURVE_RATES = (250.0, 500.0, 1000.0)

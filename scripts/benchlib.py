@@ -144,7 +144,7 @@ class GraphSpec:
     profile: str = "ideal"
     synchronization: str = "lockstep"
     rate_hz: float = 500.0
-    composed: bool = False
+    composed: bool | tuple[str, ...] = False  # True: every control node in one process; or these nodes
     vision: bool = False  # camera + vision nodes (needs a calibration)
     recorder: bool = False
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)  # node -> more --ros-args
@@ -167,26 +167,32 @@ def graph_processes(
         ],
         "operator": ["-p", f"experiment:={spec.experiment}"],
     }
-    if spec.synchronization == "realtime":  # the controllers answer each state with their latest other inputs
-        for node in ("impedance_controller", "nullspace_controller"):
-            per_node[node] = ["-p", "input_synchronization:=latest"]
+    realtime_file = tree.root / "config" / "realtime.yaml"
+    shared_files: list[str] = []  # after each node's own file
+    if spec.synchronization == "realtime":  # every node on the newest state, nothing waits
+        if realtime_file.exists():
+            shared_files = ["--params-file", str(realtime_file)]
+        else:  # an older tree: its controllers answered each state with their latest other inputs
+            for node in ("impedance_controller", "nullspace_controller"):
+                per_node[node] = ["-p", "input_synchronization:=latest"]
     for node, args in spec.extra.items():
         per_node.setdefault(node, []).extend(args)
-    if spec.composed:
-        files = [a for node in CONTROL_NODES for a in ("--params-file", tree.config(node))]
-        overrides = [a for node in CONTROL_NODES for a in _prefixed(node, per_node.get(node, []))]
-        processes = [
-            (
-                "control_graph",
-                tree.command("control_graph", "--nodes", ",".join(CONTROL_NODES), "--ros-args", *files, *overrides),
-            )
-        ]
-    else:
-        order = ["operator", *CONTROL_NODES[:-1]]
-        processes = [
-            (node, tree.command(node, "--ros-args", "--params-file", tree.config(node), *per_node.get(node, [])))
-            for node in order
-        ]
+    together = CONTROL_NODES if spec.composed is True else tuple(spec.composed or ())
+    groups = [together] if together else []
+    groups += [(node,) for node in CONTROL_NODES if node not in together]
+    groups.sort(key=lambda group: "operator" not in group)  # the operator's process first: its exit ends the run
+    processes = []
+    for group in groups:
+        if len(group) == 1:
+            node = group[0]
+            args = ["--params-file", tree.config(node), *shared_files, *per_node.get(node, [])]
+            processes.append((node, tree.command(node, "--ros-args", *args)))
+            continue
+        files = [a for node in group for a in ("--params-file", tree.config(node))] + shared_files
+        overrides = [a for node in group for a in _prefixed(node, per_node.get(node, []))]
+        name = "control_graph" if len(group) == len(CONTROL_NODES) else "+".join(group)
+        command = tree.command("control_graph", "--nodes", ",".join(group), "--ros-args", *files, *overrides)
+        processes.append((name, command))
     if spec.vision:
         if calibration is None:
             raise ValueError("the vision configuration needs a calibration file")
@@ -233,7 +239,7 @@ def run_graph(
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
     workdir = Path(tempfile.mkdtemp(prefix=f"bench_{tree.label}_"))
@@ -257,6 +263,16 @@ def run_graph(
         Clock, "/clock", on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True
     )
     node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 50)
+    end_ns: list[int] = []  # the operator's "end" event: the driver goes on alone after it
+    events_qos = QoSProfile(
+        depth=200, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
+
+    def on_event(array) -> None:
+        if array.status and array.status[0].message == "end":
+            end_ns.append(_stamp_ns(array.header.stamp))
+
+    node.create_subscription(DiagnosticArray, "/experiment/events", on_event, events_qos)
     processes = graph_processes(tree, spec, calibration, workdir)
     started, samples = [], []
     try:
@@ -291,7 +307,13 @@ def run_graph(
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
+    if end_ns:
+        diagnostics = [a for a in diagnostics if _stamp_ns(a.header.stamp) <= end_ns[0]]
     return _summary(tree, spec, samples, diagnostics, exit_code, warmup_sim_s, workdir)
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def _summary(tree, spec, samples, diagnostics, exit_code, warmup_sim_s, workdir) -> dict:
@@ -330,6 +352,8 @@ def _summary(tree, spec, samples, diagnostics, exit_code, warmup_sim_s, workdir)
     if "robot" in status:
         result["mode_at_end"] = status["robot"]["mode"]
         result["watchdog_trips"] = int(status["robot"]["watchdog_trips"])
+        if "overruns" in status["robot"]:  # realtime: periods the driver's loop itself was late for
+            result["overruns"] = int(status["robot"]["overruns"])
     return result
 
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: run one of the paper's experiments in simulation, record it, analyse it.
 #
-#   scripts/run_experiment.sh [NAME] [--short] [--profile ideal|realistic] [--composed]
+#   scripts/run_experiment.sh [NAME] [--short] [--profile ideal|realistic] [--composed] [--realtime]
 #                             [--calibration FILE] [--list] [--help]
 #
 # Sets up the environment on first use, then runs rcm_surgery.tools.run_experiment, which starts

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import gc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,17 +26,32 @@ def params(node: str) -> list[str]:
     return ["--params-file", str(ROOT / "config" / f"{node}.yaml")]
 
 
-def graph_commands(profile: str, experiment: str, composed: bool, calibration: Path | None = None) -> list[list[str]]:
+def graph_commands(
+    profile: str,
+    experiment: str,
+    composed: bool,
+    calibration: Path | None = None,
+    rate_hz: float | None = None,
+    realtime: bool = False,
+    driver_args: Sequence[str] = (),
+) -> list[list[str]]:
     """The graph's processes, the operator last among them (or the composed process first).
 
-    With ``calibration`` (a calibrator's file) the camera and vision nodes are appended.
+    With ``calibration`` (a calibrator's file) the camera and vision nodes are appended; ``rate_hz``
+    sets the driver's control rate; with ``realtime`` every node also gets config/realtime.yaml;
+    ``driver_args`` are more of the driver's ``-p`` overrides.
     """
     overrides = {"robot_driver": ["-p", f"profile:={profile}"], "operator": ["-p", f"experiment:={experiment}"]}
+    shared = params("realtime") if realtime else []
+    if rate_hz is not None:
+        overrides["robot_driver"] += ["-p", f"control_rate:={rate_hz}"]
+    overrides["robot_driver"] += [a for value in driver_args for a in ("-p", value)]
     if composed:
-        args = [a for node in GRAPH for a in params(node)] + [a for node in GRAPH for a in overrides.get(node, [])]
+        args = [a for node in GRAPH for a in params(node)] + shared
+        args += [a for node in GRAPH for a in overrides.get(node, [])]
         commands = [[node_command("control_graph")[0], "--nodes", ",".join(GRAPH), "--ros-args", *args]]
     else:
-        commands = [node_command(node, *params(node), *overrides.get(node, [])) for node in GRAPH]
+        commands = [node_command(node, *params(node), *shared, *overrides.get(node, [])) for node in GRAPH]
     if calibration is not None:
         commands += [
             node_command("camera", *params("camera")),
@@ -54,6 +70,7 @@ class GraphRun:
     events: list[DiagnosticArray] = field(default_factory=list)
     diagnostics: list[DiagnosticArray] = field(default_factory=list)
     exit_codes: list[int | None] = field(default_factory=list)
+    event_wall: list[float] = field(default_factory=list)  # monotonic wall time each event arrived
 
     def event_time(self, message: str) -> float:
         for array in self.events:
@@ -61,18 +78,20 @@ class GraphRun:
                 return stamp_ns(array.header.stamp) * 1e-9
         raise AssertionError(f"no {message!r} event; events: {[a.status[0].message for a in self.events]}")
 
-    def missed_cycles(self) -> dict[str, int]:
-        """Missed cycles per command stream until the operator's "end" (robot_driver's /diagnostics)."""
-        missed: dict[str, int] = {}
+    def statuses(self) -> dict[str, dict[str, str]]:
+        """The last /diagnostics values of every status until the operator's "end"."""
+        last: dict[str, dict[str, str]] = {}
         end = self.event_time("end")
         for array in self.diagnostics:
             if stamp_ns(array.header.stamp) * 1e-9 > end:
                 continue  # the driver goes on alone after the run ended
             for status in array.status:
-                values = {kv.key: kv.value for kv in status.values}
-                if "missed_cycles" in values:
-                    missed[status.name] = int(values["missed_cycles"])
-        return missed
+                last[status.name] = {kv.key: kv.value for kv in status.values}
+        return last
+
+    def missed_cycles(self) -> dict[str, int]:
+        """Missed cycles per command stream until the operator's "end" (robot_driver's /diagnostics)."""
+        return {name: int(v["missed_cycles"]) for name, v in self.statuses().items() if "missed_cycles" in v}
 
     def tool_difference(self, other: GraphRun) -> tuple[int, float]:
         """(stamps in both runs, largest tool-tip position difference (m) at a common stamp)."""
@@ -144,8 +163,11 @@ def run_graph(
     during: Callable[[Probe, GraphRun], None] | None = None,
     timeout: float = 300.0,
     calibration: Path | None = None,
+    rate_hz: float | None = None,
+    realtime: bool = False,
+    driver_args: Sequence[str] = (),
 ) -> GraphRun:
-    """Start the graph, record until the operator ends the run, stop everything."""
+    """Start the graph, record until the operator ends the run, stop everything (lockstep unless ``realtime``)."""
     run = GraphRun()
     probe = Probe(domain)
 
@@ -157,13 +179,21 @@ def run_graph(
     probe.record(JointState, "/swivel/state", callback=keep(run.swivel), keep=False)
     probe.record(JointState, "/swivel/limits", callback=keep(run.limits), keep=False)
     run.trocar = probe.record(PointStamped, "/trocar", LATCHED_QOS)
-    run.events = probe.record(DiagnosticArray, "/experiment/events", EVENTS_QOS)
+    run.events = probe.record(
+        DiagnosticArray, "/experiment/events", EVENTS_QOS, callback=lambda _: run.event_wall.append(time.monotonic())
+    )
     run.diagnostics = probe.record(DiagnosticArray, "/diagnostics")
-    log_dir = tmp_path / f"logs_{'composed' if composed else 'separate'}_{profile}_{experiment}"
+    kind = ("composed" if composed else "separate") + ("_realtime" if realtime else "")
+    log_dir = tmp_path / f"logs_{kind}_{profile}_{experiment}"
     log_dir.mkdir(parents=True, exist_ok=True)
     operator_index = 0 if composed else GRAPH.index("operator")
+    # Earlier runs' messages stay alive in module fixtures; frozen, a full collection does not walk them
+    # (a long pause of the probe loses messages once the publisher's history is full).
+    gc.collect()
+    gc.freeze()
     try:
-        with processes(graph_commands(profile, experiment, composed, calibration), ros_env(domain), log_dir) as procs:
+        commands = graph_commands(profile, experiment, composed, calibration, rate_hz, realtime, driver_args)
+        with processes(commands, ros_env(domain), log_dir) as procs:
             deadline = time.monotonic() + timeout * SPEED_FACTOR
             while procs[operator_index].poll() is None and time.monotonic() < deadline:
                 probe.spin(0.05)
@@ -173,6 +203,7 @@ def run_graph(
             run.exit_codes = [p.poll() for p in procs]
     finally:
         probe.close()
+        gc.unfreeze()
     if run.exit_codes[operator_index] != 0:
         logs = "\n".join(f"{path.name}: {path.read_text()[-1500:]}" for path in sorted(log_dir.glob("*.log")))
         raise AssertionError(f"the operator did not end the run (exit {run.exit_codes[operator_index]}):\n{logs}")

@@ -1,5 +1,5 @@
 """The paper's control graph over real DDS, lockstep: accuracy, dynamic consistency, swivel limits,
-live tuning, trocar registration and composition."""
+live tuning, trocar registration and composition; and the same graph in realtime."""
 
 from __future__ import annotations
 
@@ -14,14 +14,17 @@ from graph_helpers import GraphRun, run_graph
 from rcm_surgery.core.metrics import rcm_rmse, tool_tip_rmse
 from rcm_surgery.scenario.experiment import load_experiment
 from rcm_surgery.scenario.scene import load_scene
-from ros_helpers import new_domain
+from ros_helpers import SPEED_FACTOR, new_domain
 
 PAPER_TABLE_II = {"tool_tip_rmse_mm": 1.6, "rcm_rmse_mm": 3.2}  # Table II, task 2 (the smallest)
 
 
-def _interval_metrics(run: GraphRun, experiment: str) -> dict[str, float]:
+def _interval_metrics(run: GraphRun, experiment: str, among: GraphRun | None = None) -> dict[str, float]:
+    """Eq. 15 and 17 over the experiment's first task interval (at the stamps ``among`` also has, if given)."""
     _, start, stop = load_experiment(experiment).intervals[0]
     stamps = run.stamps(start, stop)
+    if among is not None:
+        stamps = np.intersect1d(stamps, among.stamps(start, stop))
     actual = np.array(
         [[run.tool[s].pose.position.x, run.tool[s].pose.position.y, run.tool[s].pose.position.z] for s in stamps]
     )
@@ -164,3 +167,43 @@ def test_composed_process_matches_separate_processes(tmp_path, ideal_run):
     common, difference = composed.tool_difference(ideal_run)
     assert common > 5000
     assert difference == 0.0, f"composed and separate runs differ by up to {difference:.3e} m"
+
+
+def _realtime_rate() -> float:
+    """A control rate this machine keeps with margin, composed (500 Hz needs a faster one: README, "Benchmarks");
+    a divisor of the 1 kHz physics, and no lower than 200 Hz, below which the paper's gains change the dynamics."""
+    return 250.0 if SPEED_FACTOR < 1.25 else 200.0
+
+
+def test_realtime_graph_runs_the_experiment_on_the_wall_clock_and_tracks_as_lockstep(tmp_path):
+    """config/realtime.yaml on every node (composed): the driver steps on the wall clock, the nodes work on the
+    newest state; the operator's whole run completes and the task is tracked as by the same graph in lockstep."""
+    rate = _realtime_rate()
+    experiment = "experiment2_operator_short"
+    # This VM is no real-time system: it stalls a process for tens of ms now and then (seen at 40 ms), which
+    # the default 10-cycle watchdog rightly answers with a hold. The watchdog here allows 100 ms.
+    watchdog = f"watchdog_cycles:={round(0.1 * rate)}"
+    run = run_graph(
+        tmp_path, new_domain(), "ideal", experiment, composed=True, rate_hz=rate, realtime=True, driver_args=[watchdog]
+    )
+    names = [a.status[0].message for a in run.events]
+    operative, end = names.index("operative"), names.index("end")
+    sim = run.event_time("end") - run.event_time("operative")
+    wall = run.event_wall[end] - run.event_wall[operative]
+    assert abs(wall / sim - 1.0) < 0.01, f"{sim:.2f} s of sim time in {wall:.2f} s of wall time"
+    streams = run.statuses()
+    robot = streams["robot_driver: robot"]
+    assert robot["synchronization"] == "realtime" and robot["watchdog_trips"] == "0"
+    for name in ("task_torque", "nullspace_torque", "operator_wrench"):
+        stats = streams[f"robot_driver: {name}"]
+        missed = int(stats["missed_cycles"]) / int(stats["cycles"])
+        assert missed < 0.01, f"{name}: {missed:.2%} of {stats['cycles']} cycles missed at {rate:.0f} Hz"
+    lockstep = run_graph(tmp_path / "lockstep", new_domain(), "ideal", experiment, rate_hz=rate)
+    _, start, stop = load_experiment(experiment).intervals[0]
+    realtime_metrics = _interval_metrics(run, experiment, among=lockstep)
+    lockstep_metrics = _interval_metrics(lockstep, experiment, among=run)
+    # Both on the same stamps; the probe (a Python node at normal priority) must have seen most of the interval.
+    assert realtime_metrics["duration_s"] > 0.95 * (stop - start), ("the probe lost part of the interval", streams)
+    # Measured: the same to 0.1 % in 7 of 8 runs; once 1.40x, when the probe also lost 0.9 s (a stall).
+    for metric in ("tool_tip_rmse_mm", "rcm_rmse_mm"):
+        assert realtime_metrics[metric] < 1.1 * lockstep_metrics[metric], (realtime_metrics, lockstep_metrics, streams)

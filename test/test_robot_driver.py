@@ -206,26 +206,47 @@ def test_realtime_statistics(domain, tmp_path):
         [driver("synchronization:=realtime", "lockstep_inputs:=[]"), node_command("minimal_controller")], env, tmp_path
     ):
         probe.spin_until(
-            lambda: _stream_status(diagnostics, "task_torque", min_cycles=2000) is not None,
+            lambda: _stream_status(diagnostics, "task_torque", min_cycles=3000) is not None,
             60,
-            "statistics over 2000 cycles",
+            "statistics over 3000 cycles",
         )
     probe.close()
-    values = _stream_status(diagnostics, "task_torque", min_cycles=2000)
-    assert float(values["answer_rate"]) > 0.9
+    values = _stream_status(diagnostics, "task_torque", min_cycles=3000)
+    # In steady state: from the first report after 500 cycles (the controller's first answers, while it
+    # warms up, are late on a loaded machine), not the last-100-cycle window one hiccup can drag down.
+    # scripts/bench_driver.py measures 0.3-0.5 % missed at 500 Hz.
+    start = _first_stream_status(diagnostics, "task_torque", min_cycles=500)
+    missed = int(values["missed_cycles"]) - int(start["missed_cycles"])
+    assert missed / (int(values["cycles"]) - int(start["cycles"])) < 0.02, (start, values)
+    assert 0.0 <= float(values["answer_rate"]) <= 1.0
     assert 20.0 < float(values["latency_p50_us"]) < 2000.0
     assert values["quality"] in ("PERFECT", "OK", "BAD")
     robot = next(s for s in diagnostics[-1].status if s.name == "robot_driver: robot")
     assert {kv.key: kv.value for kv in robot.values}["synchronization"] == "realtime"
 
 
+def _stream_reports(diagnostics, name: str) -> list[dict[str, str]]:
+    """Every report of the driver's stream ``name``, oldest first."""
+    return [
+        {kv.key: kv.value for kv in status.values}
+        for array in diagnostics
+        for status in array.status
+        if status.name == f"robot_driver: {name}"
+    ]
+
+
+def _first_stream_status(diagnostics, name: str, min_cycles: int):
+    """The first report of ``name`` over at least ``min_cycles`` cycles."""
+    for values in _stream_reports(diagnostics, name):
+        if int(values["cycles"]) >= min_cycles:
+            return values
+    raise AssertionError(f"no report of {name} over {min_cycles} cycles")
+
+
 def _stream_status(diagnostics, name: str, min_cycles: int):
-    for array in reversed(diagnostics):
-        for status in array.status:
-            if status.name == f"robot_driver: {name}":
-                values = {kv.key: kv.value for kv in status.values}
-                return values if int(values["cycles"]) >= min_cycles else None
-    return None
+    """The newest report of ``name``, if it covers at least ``min_cycles`` cycles."""
+    reports = _stream_reports(diagnostics, name)
+    return reports[-1] if reports and int(reports[-1]["cycles"]) >= min_cycles else None
 
 
 def test_realtime_keeps_the_wall_clock_counts_a_slow_controller_and_holds(domain, tmp_path):
@@ -260,9 +281,12 @@ def test_realtime_keeps_the_wall_clock_counts_a_slow_controller_and_holds(domain
         _publish_trocar(probe)  # latched: the driver gets it once both have discovered each other
         probe.spin_until(lambda: probe.call(Trigger, "/lwr/switch_to_operative").success, 20, "the switch to operative")
         probe.spin_until(lambda: modes and modes[-1].data == "operative", 10, "operative")
-        before = _stream_status(diagnostics, "task_torque", min_cycles=0)
         request = SetParameters.Request(parameters=[Parameter("answer_delay", value=0.025).to_parameter_msg()])
         assert probe.call(SetParameters, "/minimal_controller/set_parameters", request).results[0].successful
+        # Count from a report made after the delay took effect (reports come every 0.1 s): the on-time
+        # cycles before it would dilute the fraction by however long the parameter call took.
+        probe.spin(0.3)
+        before = _stream_status(diagnostics, "task_torque", min_cycles=0)
         slowed = len(clock)
         probe.spin(10.5)
         probe.spin_until(lambda: modes[-1].data == "hold", 5, "hold")
@@ -275,7 +299,7 @@ def test_realtime_keeps_the_wall_clock_counts_a_slow_controller_and_holds(domain
     after = _stream_status(diagnostics, "task_torque", min_cycles=0)
     cycles = int(after["cycles"]) - int(before["cycles"])
     missed = int(after["missed_cycles"]) - int(before["missed_cycles"])
-    assert cycles > 4500 and missed > 0.85 * cycles, f"{missed} of {cycles} cycles missed"
+    assert cycles > 4500 and missed > 0.99 * cycles, f"{missed} of {cycles} cycles missed"
     robot = next(s for s in reversed(diagnostics[-1].status) if s.name == "robot_driver: robot")
     reason = {kv.key: kv.value for kv in robot.values}["hold_reason"]
     assert "silent for" in reason, reason

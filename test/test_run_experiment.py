@@ -50,3 +50,33 @@ def test_short_experiment_runs_records_and_analyses(tmp_path):
     assert len(figures) >= 5 and all(f.stat().st_size > 10_000 for f in figures)
     assert "sim" in result.stdout and "operative" in result.stdout  # progress lines
     assert _processes_in_domain(domain) == [], "processes left running"
+
+
+def test_control_box_experiment_composes_driver_and_controllers_and_meets_table_ii(tmp_path):
+    """--control-box: the driver and both torque controllers in one process (the layout that keeps 500 Hz in
+    realtime on two cores), the trajectory generator and the operator separately; the run completes and task 1
+    beats Table II. Lockstep here: realtime is tested by test_control_graph.py (a stall of this VM can refuse
+    the operative switch of a realtime run, which the runner then reports as failed)."""
+    domain = new_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    before = set((ROOT / "runs").glob("*")) if (ROOT / "runs").exists() else set()
+    command = ["experiment2_operator", "--short", "--profile", "ideal", "--control-box"]
+    result = subprocess.run(
+        [str(ROOT / "scripts" / "run_experiment.sh"), *command],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300 * SPEED_FACTOR,
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    (run,) = sorted(set((ROOT / "runs").glob("experiment2_operator_short-*")) - before)
+    logs = {path.stem for path in (run / "logs").glob("*.log")}
+    assert {"control_graph", "trajectory_generator", "operator"} <= logs, logs
+    assert not logs & {"robot_driver", "impedance_controller", "nullspace_controller"}, logs
+    log = (run / "logs" / "control_graph.log").read_text()
+    assert "[robot_driver]: lockstep at 500 Hz" in log, log[-2000:]
+    (task,) = json.loads((run / "analysis" / "metrics.json").read_text())["intervals"]
+    assert task["tool_tip_rmse_mm"] < task["paper"]["tool_tip_rmse_mm"], task
+    assert task["rcm_rmse_mm"] < task["paper"]["rcm_rmse_mm"], task
+    assert _processes_in_domain(domain) == [], "processes left running"

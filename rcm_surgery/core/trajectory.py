@@ -46,6 +46,14 @@ class TrajectoryLimits:
             raise ValueError("max_tilt must not exceed pi")
 
 
+def path_array(points: object) -> np.ndarray:
+    """A path's waypoints as a finite (n, 3) array, n >= 1 (m, base frame)."""
+    points = finite_array(points, "path")
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise ValueError(f"path must be a non-empty (n, 3) array, got shape {points.shape}")
+    return points
+
+
 @dataclass(frozen=True)
 class DesiredPose:
     """The tool-tip setpoint X_d of one cycle, base frame."""
@@ -116,15 +124,15 @@ class TrajectoryGenerator:
             return "target out of reach: no swivel angle within the joint limits"
         return None
 
-    def set_path(self, points: object, t: float, state: RobotState) -> None:
-        """Replace the motion by a waypoint sequence (one segment per waypoint), from the current setpoint."""
-        points = finite_array(points, "path")
-        if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
-            raise ValueError(f"path must be a non-empty (n, 3) array, got shape {points.shape}")
-        for index, point in enumerate(points):
-            reason = self.check_target(point, state)
+    def set_path(self, points: object, t: float, state: RobotState, checked: bool = False) -> None:
+        """Replace the motion by a waypoint sequence (one segment per waypoint), from the current setpoint.
+
+        ``checked``: every waypoint already passed ``check_target`` (a ``PathCheck``)."""
+        points = path_array(points)
+        if not checked:
+            reason = PathCheck(self, points).advance(state)
             if reason is not None:
-                raise ValueError(f"waypoint {index}: {reason}")
+                raise ValueError(reason)
         insertion = self._insertion_waypoint(points[0], state)
         self._queue = deque(points if insertion is None else [insertion, *points])
         self._segment = None
@@ -135,7 +143,7 @@ class TrajectoryGenerator:
         reason = self.check_target(point, state)
         if reason is not None:
             raise ValueError(reason)
-        self.set_path(np.asarray(point, dtype=float)[None, :], t, state)
+        self.set_path(np.asarray(point, dtype=float)[None, :], t, state, checked=True)
 
     def uses_state(self) -> bool:
         """Whether ``step`` reads the robot state: not while it follows a setpoint with the previous desired
@@ -205,3 +213,31 @@ class TrajectoryGenerator:
         start = self._setpoint if self._setpoint is not None else self._queue[0]
         goal = self._queue.popleft()
         self._segment = plan_segment(start, goal, t, self.limits.max_velocity, self.limits.max_acceleration)
+
+
+class PathCheck:
+    """The reachability check of a path's waypoints (``check_target``), a few at a time if need be.
+
+    One waypoint costs a feasible swivel range (about 0.2 ms here): a path of a hundred would
+    stall a realtime cycle for tens of ms, so the trajectory generator checks a few per cycle
+    between the path's arrival and its start, and starts it only once all have passed.
+    """
+
+    def __init__(self, generator: TrajectoryGenerator, points: object) -> None:
+        self.generator = generator
+        self.points = path_array(points)
+        self.checked = 0
+
+    @property
+    def done(self) -> bool:
+        return self.checked == len(self.points)
+
+    def advance(self, state: RobotState, count: int | None = None) -> str | None:
+        """Check up to ``count`` more waypoints (all when None); the reason of the first refused one, or None."""
+        end = len(self.points) if count is None else min(len(self.points), self.checked + count)
+        while self.checked < end:
+            reason = self.generator.check_target(self.points[self.checked], state)
+            if reason is not None:
+                return f"waypoint {self.checked}: {reason}"
+            self.checked += 1
+        return None

@@ -17,7 +17,7 @@ from rcm_surgery.ros.messages import joint_state_view, pose_of, pose_view, state
 from rcm_surgery.ros.pairing import StampPairing
 from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
-from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_process
 
 PARAMETERS = (
     INPUT_SYNCHRONIZATION,
@@ -45,7 +45,6 @@ class ImpedanceControllerNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("impedance_controller", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
-        configure_thread(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
         model = RobotModel()
         self.joint_names = tuple(model.joint_names)
         self.law = CartesianImpedanceController(model, self.params["stiffness"], self.params["damping"])
@@ -55,12 +54,14 @@ class ImpedanceControllerNode(ProcessNode):
         self.pub = io.publisher(self, io.TASK_TORQUE)
         # Raw CDR in and out (ros.cdr); paired by stamp, decoded when the cycle runs.
         self.pairing = StampPairing(("state", "desired"), self._cycle, self.params["input_synchronization"])
+        qos = io.cycle_qos(self.pairing.mode == "exact")
         io.subscription(
-            self, io.JOINT_STATES, lambda data: self.pairing.add("state", cdr.stamp_ns(data), data), raw=True
+            self, io.JOINT_STATES, lambda data: self.pairing.add("state", cdr.stamp_ns(data), data), qos, raw=True
         )
         io.subscription(
-            self, io.DESIRED_POSE, lambda data: self.pairing.add("desired", cdr.stamp_ns(data), data), raw=True
+            self, io.DESIRED_POSE, lambda data: self.pairing.add("desired", cdr.stamp_ns(data), data), qos, raw=True
         )
+        configure_process(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
 
     def _on_parameters(self, changed: dict[str, Any]) -> None:
         self.pending_gains.update(changed)  # applied at the start of the next cycle

@@ -19,7 +19,7 @@ from rcm_surgery.ros.messages import finite_values, joint_state_view, state_arra
 from rcm_surgery.ros.pairing import StampPairing
 from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters, default_from
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
-from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_process
 
 DEFAULTS = SwivelComplianceParameters()
 
@@ -61,7 +61,6 @@ class NullspaceControllerNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("nullspace_controller", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
-        configure_thread(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
         model = RobotModel()
         self.joint_names = tuple(model.joint_names)
         self.controller = SwivelComplianceController(model, self._core_parameters())
@@ -75,12 +74,18 @@ class NullspaceControllerNode(ProcessNode):
         self.pub_limits = io.publisher(self, io.SWIVEL_LIMITS)
         # Raw CDR in and out (ros.cdr); paired by stamp, decoded when the cycle runs.
         self.pairing = StampPairing(("state", "external"), self._cycle, self.params["input_synchronization"])
+        qos = io.cycle_qos(self.pairing.mode == "exact")
         io.subscription(
-            self, io.JOINT_STATES, lambda data: self.pairing.add("state", cdr.stamp_ns(data), data), raw=True
+            self, io.JOINT_STATES, lambda data: self.pairing.add("state", cdr.stamp_ns(data), data), qos, raw=True
         )
         io.subscription(
-            self, io.EXTERNAL_TORQUE, lambda data: self.pairing.add("external", cdr.stamp_ns(data), data), raw=True
+            self,
+            io.EXTERNAL_TORQUE,
+            lambda data: self.pairing.add("external", cdr.stamp_ns(data), data),
+            qos,
+            raw=True,
         )
+        configure_process(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
 
     def _core_parameters(self) -> SwivelComplianceParameters:
         return SwivelComplianceParameters(**{f.name: self.params[f.name] for f in fields(SwivelComplianceParameters)})

@@ -12,7 +12,8 @@ The hands and the timeline are ``sim.sequencer.ExperimentSequencer``; this node 
 its steps over ROS. Reproducibility: a step due at cycle k waits until every controller has
 answered state k, completes (service responses, mode change seen), and only then is wrench k
 published, so the driver cannot step past it; changes thus apply from cycle k + 1. States that
-arrive meanwhile wait in order.
+arrive meanwhile wait in order. With ``input_synchronization: latest`` (realtime) there is no
+gate and only the newest state is handled.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ from rcm_surgery.ros.messages import (
     state_arrays,
 )
 from rcm_surgery.ros.pairing import CyclesAhead
-from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters
+from rcm_surgery.ros.parameters import INPUT_SYNCHRONIZATION, ParameterSpec, ValidatedParameters
 from rcm_surgery.ros.process import ProcessNode, publish_delivered, spin_nodes
 from rcm_surgery.scenario.experiment import load_experiment
 from rcm_surgery.scenario.scene import load_scene
@@ -63,13 +64,7 @@ PARAMETERS = (
         "experiment", "experiment2_short", "experiment file: config/experiments/<name>.yaml or a path", read_only=True
     ),
     ParameterSpec("service_timeout", 10.0, "wall s to wait for a service before failing the run", low=0.1, high=600.0),
-    ParameterSpec(
-        "wait_for_controllers",
-        True,
-        "lockstep: a step waits until every controller answered its cycle (reproducible runs); false in realtime, "
-        "which spares three subscriptions per cycle",
-        read_only=True,
-    ),
+    INPUT_SYNCHRONIZATION,
 )
 
 
@@ -120,11 +115,14 @@ class OperatorNode(ProcessNode):
         self.parameter_clients = {
             node: self.create_client(SetParameters, io.parameter_service(node)) for node in self._configured_nodes()
         }
-        if self.params["wait_for_controllers"]:
+        # exact (lockstep): steps wait for every controller and states are handled in order;
+        # latest (realtime): no gate, the newest state only, nothing blocks the executor.
+        self.exact = self.params["input_synchronization"] == "exact"
+        if self.exact:
             for topic, _ in GATED_STREAMS:  # raw: only their stamps are read
                 io.subscription(self, topic, lambda data, name=topic.name: self._on_output(name, data), raw=True)
         io.subscription(self, io.MODE, self._on_mode)
-        io.subscription(self, io.JOINT_STATES, self._on_state, raw=True)
+        io.subscription(self, io.JOINT_STATES, self._on_state, io.cycle_qos(self.exact), raw=True)
         # A service response that never comes must end the run, not hang it (wall clock).
         self.create_timer(1.0, self._check_pending, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"experiment {self.experiment.name}: {self.experiment.description}")
@@ -187,6 +185,9 @@ class OperatorNode(ProcessNode):
     def _on_state(self, data: bytes) -> None:
         if self.phase == "done":
             return
+        if not self.exact:  # realtime: a state not handled yet is stale now (the one under way stays)
+            while len(self._states) > (0 if self._cycles is None else 1):
+                self._states.pop()
         self._states.append(data)
         self._drain()
 
@@ -342,7 +343,11 @@ class OperatorNode(ProcessNode):
             self._set_parameters(pending, "vision", values)
             return
         points = task_path(self.experiment.tasks[name], repetitions, self.scene.board_pose)
-        publish_delivered(self, self.pub_path, path_message(points, ns_stamp(start), BASE_FRAME))
+        message = path_message(points, ns_stamp(start), BASE_FRAME)
+        if self.exact:  # lockstep: the path is held by the trajectory generator before the next cycle
+            publish_delivered(self, self.pub_path, message)
+        else:
+            self.pub_path.publish(message)
 
     def _set_parameters(self, pending: PendingSteps, node: str, values: dict[str, Any]) -> None:
         """One atomic set-parameters request to ``node``; the run fails if it is refused."""

@@ -17,7 +17,6 @@ wall clock with the latest commands and counts late ones.
 from __future__ import annotations
 
 import math
-import threading
 import time
 from typing import Any
 
@@ -40,7 +39,7 @@ from rcm_surgery.ros.messages import (
 )
 from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, one_of, subset_of
 from rcm_surgery.ros.process import ProcessNode, publish_delivered, spin_nodes
-from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_process
 from rcm_surgery.sim.fri_server import INPUTS, FriServer
 from rcm_surgery.sim.initial_pose import initial_configuration
 from rcm_surgery.sim.lwr import HOLD_DAMPING, HOLD_STIFFNESS, LIMIT_MARGIN, MANUAL_DAMPING, DriverSettings, SimulatedLWR
@@ -170,8 +169,6 @@ class RobotDriver(ProcessNode):
         )
         self.lockstep = p["synchronization"] == "lockstep"
         self.required = tuple(p["lockstep_inputs"]) if self.lockstep else ()
-        # Commands arrive on the executor thread, the realtime loop steps on its own: one lock.
-        self._lock = threading.RLock()
         self.server = FriServer(
             robot, round(1e9 / p["control_rate"]), p["watchdog_cycles"], self._publish_mode, self._log
         )
@@ -185,7 +182,7 @@ class RobotDriver(ProcessNode):
         self._published_wall = 0.0
         self._last_diagnostics_ns = -1
         self._last_clock_ns = -1
-        self._stopping = threading.Event()
+        self._stopping = False
 
         self.pub_clock = io.publisher(self, io.CLOCK)
         self.pub_joints = io.publisher(self, io.JOINT_STATES)
@@ -200,15 +197,15 @@ class RobotDriver(ProcessNode):
         for mode in MODES:
             self.create_service(Trigger, io.switch_service(mode), lambda req, res, m=mode: self._on_switch(m, res))
 
-        configure_thread(p["realtime_priority"], p["cpu_affinity"], self.get_logger(), "robot_driver executor")
+        configure_process(p["realtime_priority"], p["cpu_affinity"], self.get_logger(), "robot_driver")
         self._publish_mode(self.server.mode, "start")
         self._publish_state()
-        self._loop: threading.Thread | None = None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep:
-            self.create_timer(LOCKSTEP_WATCH_S, self._lockstep_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        else:
-            self._loop = threading.Thread(target=self._realtime_loop, name="robot_driver_loop", daemon=True)
-            self._loop.start()
+            self.create_timer(LOCKSTEP_WATCH_S, self._lockstep_watch, clock=steady)
+        else:  # on the executor's thread like every callback: no locks, no GIL hand-over per cycle
+            self.realtime.start(time.monotonic())
+            self.create_timer(self.realtime.period_s, self._realtime_tick, clock=steady)
         self.get_logger().info(
             f"{p['synchronization']} at {p['control_rate']:.0f} Hz, profile {p['profile']}, mode {self.server.mode}, "
             f"waiting for {list(self.required) or 'nothing'}"
@@ -224,54 +221,49 @@ class RobotDriver(ProcessNode):
             logger.info(text)
 
     def _on_parameters(self, changed: dict[str, Any]) -> None:
-        with self._lock:
-            s = self.server.robot.settings
-            for name in SETTINGS:
-                if name in changed:
-                    setattr(s, name, np.array(changed[name], dtype=float))
-            if "compensate_external_torque" in changed:
-                s.compensate_external_torque = changed["compensate_external_torque"]
-            if "joint_limit_margin" in changed:
-                s.limit_margin = changed["joint_limit_margin"]
-            if "watchdog_cycles" in changed:
-                self.server.watchdog_cycles = changed["watchdog_cycles"]
-            if "lockstep_timeout" in changed:
-                self.schedule.timeout_s = changed["lockstep_timeout"]
+        s = self.server.robot.settings
+        for name in SETTINGS:
+            if name in changed:
+                setattr(s, name, np.array(changed[name], dtype=float))
+        if "compensate_external_torque" in changed:
+            s.compensate_external_torque = changed["compensate_external_torque"]
+        if "joint_limit_margin" in changed:
+            s.limit_margin = changed["joint_limit_margin"]
+        if "watchdog_cycles" in changed:
+            self.server.watchdog_cycles = changed["watchdog_cycles"]
+        if "lockstep_timeout" in changed:
+            self.schedule.timeout_s = changed["lockstep_timeout"]
 
     # -- inputs (raw CDR: ros.cdr) ----------------------------------------------------------
     def _latency(self) -> float:
         return time.perf_counter() - self._published_wall
 
     def _on_torque(self, name: str, data: bytes) -> None:
-        with self._lock:
-            try:
-                view = joint_state_view(data, self._decoder)
-            except cdr.CdrError as exc:
-                self.server.reject(name, str(exc))
-                return
-            if self.server.command(name, view.stamp_ns, view.names, view.effort, self._latency()) is None:
-                self._maybe_step()
+        try:
+            view = joint_state_view(data, self._decoder)
+        except cdr.CdrError as exc:
+            self.server.reject(name, str(exc))
+            return
+        if self.server.command(name, view.stamp_ns, view.names, view.effort, self._latency()) is None:
+            self._maybe_step()
 
     def _on_wrench(self, data: bytes) -> None:
-        with self._lock:
-            try:
-                w = wrench_view(data)
-            except cdr.CdrError as exc:
-                self.server.reject("operator_wrench", str(exc))
-                return
-            if (
-                self.server.apply_wrench(w.stamp_ns, w.frame_id, w.force.tolist(), w.torque.tolist(), self._latency())
-                is None
-            ):
-                self._maybe_step()
+        try:
+            w = wrench_view(data)
+        except cdr.CdrError as exc:
+            self.server.reject("operator_wrench", str(exc))
+            return
+        if (
+            self.server.apply_wrench(w.stamp_ns, w.frame_id, w.force.tolist(), w.torque.tolist(), self._latency())
+            is None
+        ):
+            self._maybe_step()
 
     def _on_trocar(self, msg: PointStamped) -> None:
-        with self._lock:
-            self.server.set_trocar((msg.point.x, msg.point.y, msg.point.z))
+        self.server.set_trocar((msg.point.x, msg.point.y, msg.point.z))
 
     def _on_switch(self, mode: str, response: Trigger.Response) -> Trigger.Response:
-        with self._lock:
-            reason = self.server.request_mode(mode)
+        reason = self.server.request_mode(mode)
         response.success = reason is None
         response.message = f"mode {mode}" if reason is None else reason
         return response
@@ -293,19 +285,18 @@ class RobotDriver(ProcessNode):
 
     def _lockstep_watch(self) -> None:
         """Wall-clock timer: start-up republishing, free running without inputs, the lockstep timeout."""
-        with self._lock:
-            action = self.schedule.on_watch(time.perf_counter() - self._published_wall)
-            if action == "republish":  # late joiners: repeat state 0 until every required input answered it
-                self._publish_state()
-            if not self.schedule.started:
-                return
-            if action == "timeout":
-                self._advance()
-            # Nothing to wait for (no inputs required or alive): run cycles in slices of wall time
-            # so that services and parameters are still served in between.
-            deadline = time.perf_counter() + FREE_RUN_SLICE_S
-            while self._ready() and time.perf_counter() < deadline and not self._stopping.is_set():
-                self._advance()
+        action = self.schedule.on_watch(time.perf_counter() - self._published_wall)
+        if action == "republish":  # late joiners: repeat state 0 until every required input answered it
+            self._publish_state()
+        if not self.schedule.started:
+            return
+        if action == "timeout":
+            self._advance()
+        # Nothing to wait for (no inputs required or alive): run cycles in slices of wall time
+        # so that services and parameters are still served in between.
+        deadline = time.perf_counter() + FREE_RUN_SLICE_S
+        while self._ready() and time.perf_counter() < deadline and not self._stopping:
+            self._advance()
 
     def _advance(self) -> None:
         self.schedule.stepped()
@@ -315,40 +306,26 @@ class RobotDriver(ProcessNode):
 
     def _check_max_time(self) -> None:
         max_time = self.params["max_sim_time"]
-        if max_time > 0.0 and self.server.stamp_ns >= max_time * 1e9 and not self._stopping.is_set():
+        if max_time > 0.0 and self.server.stamp_ns >= max_time * 1e9 and not self._stopping:
             self.get_logger().info(f"max_sim_time {max_time} s reached")
-            self._stopping.set()
+            self._stopping = True
             self.request_stop()
 
     # -- realtime ---------------------------------------------------------------------------
-    def _realtime_loop(self) -> None:
-        """Steps at the control period against the monotonic clock, with the latest commands (like FRI).
+    def _realtime_tick(self) -> None:
+        """Steps due on the monotonic clock, with the latest commands (like FRI): a steady timer at the period.
 
-        When the loop itself is late, the physics catches up (several periods at once, sim time
-        keeps the wall clock) and the cycles nobody could answer count as missed."""
-        p = self.params
-        configure_thread(p["realtime_priority"], p["cpu_affinity"], self.get_logger(), "robot_driver loop")
-        clock = time.monotonic
+        When the tick itself is late, the physics catches up (several periods at once, sim time keeps
+        the wall clock), the extra periods count as overruns and the cycles nobody could answer as missed."""
         schedule = self.realtime
-        schedule.start(clock())
-        while not self._stopping.is_set():
-            delay = schedule.next_deadline() - clock()
-            if delay > 0.0:
-                time.sleep(delay)
-            cycles = schedule.due(clock())
-            if cycles == 0:
-                continue
-            with self._lock:
-                for _ in range(cycles):
-                    self.server.advance(())
-                schedule.stepped(cycles)
-                self._publish_state()
-                self._check_max_time()
-
-    def close(self) -> None:
-        self._stopping.set()
-        if self._loop is not None and self._loop is not threading.current_thread():
-            self._loop.join(timeout=1.0)
+        cycles = schedule.due(time.monotonic())
+        if cycles == 0 or self._stopping:
+            return
+        for _ in range(cycles):
+            self.server.advance(())
+        schedule.stepped(cycles)
+        self._publish_state()
+        self._check_max_time()
 
     # -- outputs ----------------------------------------------------------------------------
     def _publish_state(self) -> None:

@@ -3,11 +3,14 @@
 Follows surgical_task/path (nav_msgs/Path, one quintic segment per waypoint) and
 surgical_task/target (PointStamped, preempts the path, re-planned from the current
 setpoint); both take effect at their header stamp (sim time) if it lies in the future,
-which keeps lockstep runs reproducible, and only in operative mode. Publishes
+which keeps lockstep runs reproducible, and only in operative mode. Every waypoint is checked
+for reachability before a path starts: all at once in lockstep, a few per cycle in realtime
+(``PathCheck``), so that no cycle stalls; a path not checked by its stamp starts when it is. Publishes
 lwr/desired_pose and lwr/desired_twist one cycle ahead: when state k arrives, the setpoint of
 cycle k + 1 goes out (stamped k + 1), so that the impedance controller has it when state k + 1
 does and the critical path holds only the torque controllers. Manual and hold modes track the
-robot (the setpoint of k + 1 is the pose of state k), so that operative starts bumplessly. Service
+robot (the setpoint of k + 1 is the pose of state k), so that operative starts bumplessly. With
+``input_synchronization: latest`` (realtime) only the newest state is handled. Service
 ~/register_trocar (Trigger) stores P_t from the current tool tip (manual mode only) and
 latches it on trocar. Unusable targets are refused with a logged reason.
 """
@@ -15,6 +18,7 @@ latches it on trocar. Unusable targets are refused with a logged reason.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,7 +28,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from rcm_surgery.core.robot_model import RobotModel, RobotState
-from rcm_surgery.core.trajectory import ORIENTATION_REFERENCES, TrajectoryGenerator, TrajectoryLimits
+from rcm_surgery.core.trajectory import ORIENTATION_REFERENCES, PathCheck, TrajectoryGenerator, TrajectoryLimits
 from rcm_surgery.ros import cdr
 from rcm_surgery.ros import interfaces as io
 from rcm_surgery.ros.interfaces import BASE_FRAME
@@ -38,11 +42,30 @@ from rcm_surgery.ros.messages import (
     state_arrays,
 )
 from rcm_surgery.ros.pairing import CyclesAhead
-from rcm_surgery.ros.parameters import ParameterSpec, ValidatedParameters, default_from, one_of
+from rcm_surgery.ros.parameters import (
+    INPUT_SYNCHRONIZATION,
+    ParameterSpec,
+    ValidatedParameters,
+    default_from,
+    one_of,
+)
 from rcm_surgery.ros.process import ProcessNode, spin_nodes
-from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_thread
+from rcm_surgery.ros.realtime import REALTIME_PARAMETERS, configure_process
 
 DEFAULTS = TrajectoryLimits()
+# Realtime: waypoints checked per second of sim time (about 0.2 ms of CPU each here: a fifth of every
+# cycle), between a path's arrival and its start.
+PATH_CHECKS_PER_SECOND = 1000.0
+
+
+@dataclass
+class PendingMotion:
+    """A path or target received, waiting for its start time (s, sim) and, for a path, its check."""
+
+    start: float
+    points: np.ndarray
+    kind: str  # "path" | "target"
+    check: PathCheck | None = None
 
 
 def _insertion_order(value: float, current: dict) -> str | None:
@@ -56,6 +79,7 @@ def _core(name: str, description: str, **limits: Any) -> ParameterSpec:
 
 
 PARAMETERS = (
+    INPUT_SYNCHRONIZATION,
     *REALTIME_PARAMETERS,
     _core("max_velocity", "per-axis Cartesian velocity limit (m/s); paper 0.3", low=1e-4, high=2.0, length=3),
     _core(
@@ -80,7 +104,6 @@ class TrajectoryGeneratorNode(ProcessNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("trajectory_generator", **kwargs)
         self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
-        configure_thread(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
         self.model = RobotModel()
         self.joint_names = list(self.model.joint_names)
         self.generator = TrajectoryGenerator(self.model, self._limits(), self.params["orientation_reference"])
@@ -90,7 +113,7 @@ class TrajectoryGeneratorNode(ProcessNode):
         self.ahead = CyclesAhead()
         self._sent: list[bytes] = []  # the setpoints sent for the last state
         self.time = 0.0
-        self.pending_motion: tuple[float, np.ndarray, str] | None = None  # (start time, points, kind)
+        self.pending_motion: PendingMotion | None = None
         self.parameters_changed = False
         self._decoder = cdr.JointStateDecoder(self.joint_names)
         self._encode_pose = cdr.PoseStampedEncoder(BASE_FRAME).encode
@@ -103,8 +126,10 @@ class TrajectoryGeneratorNode(ProcessNode):
         io.subscription(self, io.MODE, self._on_mode)
         io.subscription(self, io.TASK_PATH, self._on_path)
         io.subscription(self, io.TASK_TARGET, self._on_target)
-        io.subscription(self, io.JOINT_STATES, self._on_state, raw=True)
+        self.exact = self.params["input_synchronization"] == "exact"  # latest (realtime): the newest state only
+        io.subscription(self, io.JOINT_STATES, self._on_state, io.cycle_qos(self.exact), raw=True)
         self.create_service(Trigger, io.REGISTER_TROCAR, self._on_register)
+        configure_process(self.params["realtime_priority"], self.params["cpu_affinity"], self.get_logger())
 
     def _limits(self) -> TrajectoryLimits:
         p = self.params
@@ -137,9 +162,12 @@ class TrajectoryGeneratorNode(ProcessNode):
         if len(points) == 0 or not all_finite(points.ravel().tolist()):
             self.get_logger().error("path refused: empty or not finite")
             return
-        self.pending_motion = (stamp_ns(msg.header.stamp) * 1e-9, points, "path")
+        self.pending_motion = PendingMotion(
+            stamp_ns(msg.header.stamp) * 1e-9, points, "path", PathCheck(self.generator, points)
+        )
         self.get_logger().info(
-            f"path of {len(points)} waypoints received, starts at t >= {self.pending_motion[0]:.3f} s in operative mode"
+            f"path of {len(points)} waypoints received, starts at t >= {self.pending_motion.start:.3f} s "
+            "in operative mode"
         )
 
     def _on_target(self, msg: PointStamped) -> None:
@@ -149,7 +177,7 @@ class TrajectoryGeneratorNode(ProcessNode):
         if not all_finite(point.tolist()):
             self.get_logger().error("target refused: not finite")
             return
-        self.pending_motion = (stamp_ns(msg.header.stamp) * 1e-9, point[None, :], "target")
+        self.pending_motion = PendingMotion(stamp_ns(msg.header.stamp) * 1e-9, point[None, :], "target")
 
     @property
     def state(self) -> RobotState | None:
@@ -178,16 +206,30 @@ class TrajectoryGeneratorNode(ProcessNode):
 
     # -- cycle ----------------------------------------------------------------------------
     def _start_pending(self) -> None:
-        _, points, kind = self.pending_motion
-        self.pending_motion = None
+        motion, self.pending_motion = self.pending_motion, None
         try:
-            if kind == "target":
-                self.generator.set_target(points[0], self.time, self.state)
+            if motion.kind == "target":
+                self.generator.set_target(motion.points[0], self.time, self.state)
             else:
-                self.generator.set_path(points, self.time, self.state)
-            self.get_logger().info(f"{kind} started at t = {self.time:.3f} s")
+                self.generator.set_path(motion.points, self.time, self.state, checked=True)
+            late = self.time - motion.start
+            self.get_logger().info(
+                f"{motion.kind} started at t = {self.time:.3f} s"
+                + (f", {late * 1e3:.0f} ms late: its waypoints were being checked" if late > 1e-9 else "")
+            )
         except ValueError as exc:
-            self.get_logger().error(f"{kind} refused: {exc}")
+            self.get_logger().error(f"{motion.kind} refused: {exc}")
+
+    def _check_pending_path(self) -> None:
+        """Advance the pending path's reachability check (operative mode: the trocar is registered then)."""
+        motion = self.pending_motion
+        if motion is None or motion.check is None or motion.check.done or self.mode != "operative":
+            return
+        per_cycle = max(1, round(PATH_CHECKS_PER_SECOND * (self.ahead.period or 0) * 1e-9))
+        reason = motion.check.advance(self.state, None if self.exact else per_cycle)
+        if reason is not None:
+            self.pending_motion = None
+            self.get_logger().error(f"path refused: {reason}")
 
     def _on_state(self, data: bytes) -> None:
         if self.parameters_changed:
@@ -207,6 +249,7 @@ class TrajectoryGeneratorNode(ProcessNode):
                 self.pub_pose.publish(data)
             return
         self._sent = []
+        self._check_pending_path()
         for stamp in cycles:
             self._publish_setpoint(stamp)
 
@@ -214,7 +257,8 @@ class TrajectoryGeneratorNode(ProcessNode):
         """The setpoint of the cycle stamped ``stamp`` (ns) from the last state received."""
         self.time = stamp * 1e-9
         if self.mode == "operative":
-            if self.pending_motion is not None and self.time >= self.pending_motion[0] - 1e-12:
+            motion = self.pending_motion
+            if motion is not None and self.time >= motion.start - 1e-12 and (motion.check is None or motion.check.done):
                 self._start_pending()
             desired = self.generator.step(self.state if self.generator.uses_state() else None, self.time)
         else:

@@ -52,6 +52,14 @@ IMAGE_QOS = QoSProfile(
 NEWEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 TRAIL_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 
+
+def cycle_qos(exact: bool) -> QoSProfile | None:
+    """Subscription QoS of a per-cycle input: the topic's own for exact pairing (every cycle, in order);
+    the newest message only for latest (realtime: a node that falls behind skips stale states instead
+    of queueing them)."""
+    return None if exact else NEWEST_QOS
+
+
 BASE_FRAME = "lwr_base_link"
 CAMERA_FRAME = "webcam_optical"
 HARDWARE_ID = "lwr4plus_sim"

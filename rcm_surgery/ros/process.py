@@ -8,6 +8,7 @@ them in one process (composition) until SIGINT/SIGTERM or a stop request.
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -102,6 +103,10 @@ def spin_nodes(
         except startup_errors as exc:
             print(f"cannot start: {exc}", file=sys.stderr, flush=True)
             return STARTUP_ERROR
+        # Start-up objects (models, modules, messages) leave the collector's generations: a full
+        # collection then scans only what the cycles allocate and stays short (docs/architecture.md).
+        gc.collect()
+        gc.freeze()
         spinner = make_executor(executor)
         for node in nodes:
             node.attach_stop_event(stop)

@@ -18,12 +18,12 @@ REALTIME_PARAMETERS = (
     ParameterSpec(
         "realtime_priority",
         0,
-        "SCHED_FIFO priority of the control thread (1-98); 0 = the normal scheduler",
+        "SCHED_FIFO priority of the node's process, all its threads (1-98); 0 = the normal scheduler",
         low=0,
         high=98,
         read_only=True,
     ),
-    ParameterSpec("cpu_affinity", [-1], "CPUs the control thread may run on; [-1] = any", read_only=True),
+    ParameterSpec("cpu_affinity", [-1], "CPUs the node's process may run on; [-1] = any", read_only=True),
 )
 NICENESS = ParameterSpec(
     "niceness",
@@ -35,18 +35,32 @@ NICENESS = ParameterSpec(
 )
 
 
-def configure_thread(priority: int, cpus: Sequence[int], logger: RcutilsLogger, what: str = "control thread") -> None:
-    """SCHED_FIFO at ``priority`` (if > 0) and affinity to ``cpus`` (unless [-1]) for the calling thread."""
+def _threads() -> list[int]:
+    """Every thread of this process (DDS's receive threads included); Linux schedules threads, not processes."""
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
+def configure_process(priority: int, cpus: Sequence[int], logger: RcutilsLogger, what: str = "control process") -> None:
+    """SCHED_FIFO at ``priority`` (if > 0) and affinity to ``cpus`` (unless [-1]) for every thread of this process.
+
+    All threads: a state is delivered by a DDS thread before the executor's thread handles it, and
+    both must run on time. Threads started later inherit the setting from the one that starts them.
+    """
     cpus = [int(c) for c in cpus if int(c) >= 0]
     if cpus:
         try:
-            os.sched_setaffinity(0, cpus)
+            for thread in _threads():
+                os.sched_setaffinity(thread, cpus)
             logger.info(f"{what} pinned to CPUs {cpus}")
         except (OSError, ValueError) as exc:
             logger.warning(f"{what}: CPU affinity {cpus} not applied ({exc}); running on any CPU")
     if priority > 0:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            for thread in _threads():
+                os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(priority))
             logger.info(f"{what} runs with SCHED_FIFO priority {priority}")
         except (OSError, ValueError) as exc:
             logger.warning(
@@ -61,12 +75,8 @@ def lower_priority(niceness: int, logger: RcutilsLogger) -> None:
     Linux keeps a nice value per thread, so each of /proc/self/task is set; threads started later
     inherit it from their creator.
     """
-    try:
-        threads = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        threads = [0]
     failed = None
-    for thread in threads:
+    for thread in _threads():
         try:
             if os.getpriority(os.PRIO_PROCESS, thread) < niceness:
                 os.setpriority(os.PRIO_PROCESS, thread, niceness)

@@ -1,6 +1,6 @@
 """rcm-run-experiment: run one of the paper's experiments in simulation, record it, analyse it.
 
-    scripts/run_experiment.sh [NAME] [--short] [--profile ideal|realistic] [--composed]
+    scripts/run_experiment.sh [NAME] [--short] [--profile ideal|realistic] [--composed] [--realtime]
                               [--calibration FILE] [--list]
 
 NAME: an experiment of config/experiments (default experiment2: the three tasks of Table II;
@@ -9,7 +9,9 @@ scripts/, records everything to a rosbag2 MCAP bag, shows progress, stops all pr
 on Ctrl-C), analyses the bag and prints the tables. Leaves runs/<name>-<stamp>/ with the bag,
 the report, the figures and the parameters used. Experiments whose task path comes from the
 vision node first calibrate the board and camera to the robot (calibrator: the tool tip touches
-four board corners), unless --calibration reuses an earlier calibration.yaml.
+four board corners), unless --calibration reuses an earlier calibration.yaml. --realtime gives
+config/realtime.yaml to every control node: the robot steps on the wall clock like FRI instead of
+in lockstep (docs/architecture.md, "Timing"); the calibration stays in lockstep.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from pathlib import Path
 
 from rcm_surgery.config import config_dir, config_path
 from rcm_surgery.scenario.experiment import Experiment, load_experiment
+from rcm_surgery.tools.control_graph import CONTROL_BOX
 
 CONTROL_NODES = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller", "operator")
 STOP_TIMEOUT_S = 5.0  # wall s a process gets to finish after SIGINT before SIGKILL
@@ -155,8 +158,9 @@ class GraphWatch:
 class Options:
     name: str
     profile: str
-    composed: bool
+    together: tuple[str, ...]  # nodes composed in one process; the others run separately
     calibration: Path | None
+    realtime: bool = False
 
 
 def _parse(argv: Sequence[str]) -> Options | None:
@@ -165,6 +169,12 @@ def _parse(argv: Sequence[str]) -> Options | None:
     parser.add_argument("--short", action="store_true", help="run NAME_short")
     parser.add_argument("--profile", default="realistic", help="realism profile of config/profiles")
     parser.add_argument("--composed", action="store_true", help="the control graph in one process")
+    parser.add_argument(
+        "--control-box",
+        action="store_true",
+        help="the driver and both torque controllers in one process, the rest separately (realtime on 2 cores)",
+    )
+    parser.add_argument("--realtime", action="store_true", help="the wall clock (config/realtime.yaml), not lockstep")
     parser.add_argument("--calibration", type=Path, help="reuse a calibration.yaml (vision-fed experiments)")
     parser.add_argument("--list", action="store_true", help="list the experiments and exit")
     args = parser.parse_args(argv)
@@ -180,7 +190,10 @@ def _parse(argv: Sequence[str]) -> Options | None:
     calibration = args.calibration.resolve() if args.calibration else None
     if calibration is not None and not calibration.is_file():
         parser.error(f"no calibration file {calibration}")
-    return Options(name, args.profile, args.composed, calibration)
+    if args.composed and args.control_box:
+        parser.error("--composed and --control-box exclude each other")
+    together = CONTROL_NODES if args.composed else CONTROL_BOX if args.control_box else ()
+    return Options(name, args.profile, together, calibration, args.realtime)
 
 
 def _prepare(root: Path, options: Options) -> Path:
@@ -226,31 +239,40 @@ def _calibrate(procs: Processes, watch: GraphWatch, run: Path, profile: str) -> 
 def _start_graph(
     procs: Processes, options: Options, experiment: Experiment, run: Path, recording: Callable[[Child], None]
 ) -> tuple[Child, list[Child]]:
-    """The control graph (separate processes or one composed), then camera and vision: (the operator's process,
-    all of them). ``recording(driver)`` returns once the recorder takes the driver's state: the lockstep driver
-    does not step before its controllers answer, so nothing is lost however slowly the others start."""
-    if options.composed:
-        files = [a for node in CONTROL_NODES[1:] for a in ("--params-file", str(config_path(f"{node}.yaml")))]
-        env = dict(procs.env, RCM_PARAMS_FILE=str(config_path("robot_driver.yaml")))
+    """The control graph (the nodes of ``options.together`` in one process, the others separately), then camera
+    and vision: (the operator's process, all of them). ``recording(driver)`` returns once the recorder takes the
+    driver's state: the lockstep driver does not step before its controllers answer, so nothing is lost however
+    slowly the others start."""
+    # Given after each node's own file, realtime.yaml switches every control node (its /** keys).
+    realtime = ("--params-file", str(config_path("realtime.yaml"))) if options.realtime else ()
+    arguments = {"robot_driver": ("profile", options.profile), "operator": ("experiment", options.name)}
+    together = [node for node in CONTROL_NODES if node in options.together]
+    children: list[Child] = []
+    if together:
+        files = [a for node in together[1:] for a in ("--params-file", str(config_path(f"{node}.yaml")))]
+        values = [
+            a for node in together if node in arguments for a in ("-p", "{}:{}:={}".format(node, *arguments[node]))
+        ]
         graph = procs.start(
             "control_graph",
             "run_node",
             "control_graph",
+            "--nodes",
+            ",".join(together),
+            "--ros-args",
             *files,
-            "-p",
-            f"robot_driver:profile:={options.profile}",
-            "-p",
-            f"operator:experiment:={options.name}",
-            env=env,
+            *realtime,
+            *values,
+            env=dict(procs.env, RCM_PARAMS_FILE=str(config_path(f"{together[0]}.yaml"))),
         )
-        recording(graph)
-        children, operator = [graph], graph
-    else:
-        driver = procs.start("robot_driver", "robot_driver", "-p", f"profile:={options.profile}")
-        recording(driver)
-        children = [driver, *(procs.start(node, node) for node in CONTROL_NODES[1:-1])]
-        operator = procs.start("operator", "operator", "-p", f"experiment:={options.name}")
-        children.append(operator)
+        children.append(graph)
+    for node in CONTROL_NODES:
+        if node not in together:
+            values = ("-p", "{}:={}".format(*arguments[node])) if node in arguments else ()
+            children.append(procs.start(node, node, *values, *realtime))
+        if node == "robot_driver":
+            recording(children[-1])
+    operator = children[0] if "operator" in together else next(c for c in children if c.name == "operator")
     if experiment.task_source == "vision":
         children.append(procs.start("camera", "camera"))
         children.append(procs.start("vision", "vision", "-p", f"calibration:={run / 'calibration.yaml'}"))
@@ -306,7 +328,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
     run = _prepare(root, options)
     print(
-        f"run_experiment: {options.name}, profile {options.profile}, domain {env['ROS_DOMAIN_ID']} -> {run}", flush=True
+        f"run_experiment: {options.name}, profile {options.profile}, "
+        f"{'realtime' if options.realtime else 'lockstep'}, domain {env['ROS_DOMAIN_ID']} -> {run}",
+        flush=True,
     )
     procs = Processes(root / "scripts", run / "logs", env)
     interrupted: list[int] = []
