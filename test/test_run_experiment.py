@@ -24,18 +24,23 @@ def _processes_in_domain(domain: int) -> list[int]:
     return found
 
 
-def test_short_experiment_runs_records_and_analyses(tmp_path):
-    domain = new_domain()
+def _run_experiment(domain: int, *arguments: str, timeout: float) -> subprocess.CompletedProcess:
+    """scripts/run_experiment.sh with ``arguments`` in its own domain, on localhost."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    before = set((ROOT / "runs").glob("*")) if (ROOT / "runs").exists() else set()
-    result = subprocess.run(
-        [str(ROOT / "scripts" / "run_experiment.sh"), "--short"],
+    return subprocess.run(
+        [str(ROOT / "scripts" / "run_experiment.sh"), *arguments],
         cwd=ROOT,
         env=env,
         capture_output=True,
         text=True,
-        timeout=600 * SPEED_FACTOR,
+        timeout=timeout * SPEED_FACTOR,
     )
+
+
+def test_short_experiment_runs_records_and_analyses(tmp_path):
+    domain = new_domain()
+    before = set((ROOT / "runs").glob("*")) if (ROOT / "runs").exists() else set()
+    result = _run_experiment(domain, "--short", timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     runs = sorted(set((ROOT / "runs").glob("experiment2_short-*")) - before)
     assert len(runs) == 1, runs
@@ -58,16 +63,9 @@ def test_control_box_experiment_composes_driver_and_controllers_and_meets_table_
     beats Table II. Lockstep here: realtime is tested by test_control_graph.py (a stall of this VM can refuse
     the operative switch of a realtime run, which the runner then reports as failed)."""
     domain = new_domain()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     before = set((ROOT / "runs").glob("*")) if (ROOT / "runs").exists() else set()
-    command = ["experiment2_operator", "--short", "--profile", "ideal", "--control-box"]
-    result = subprocess.run(
-        [str(ROOT / "scripts" / "run_experiment.sh"), *command],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300 * SPEED_FACTOR,
+    result = _run_experiment(
+        domain, "experiment2_operator", "--short", "--profile", "ideal", "--control-box", timeout=300
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     (run,) = sorted(set((ROOT / "runs").glob("experiment2_operator_short-*")) - before)
