@@ -8,6 +8,12 @@ set -euo pipefail
 cd "$RCM_ROOT"
 
 PYTHON="${PYTHON:-python3}"
+# Node scripts started together on a fresh clone: one sets up, the others wait for it.
+if command -v flock >/dev/null 2>&1; then
+  mkdir -p "$(dirname "$RCM_VENV")"
+  exec 9>"$RCM_VENV.lock"
+  flock 9
+fi
 stamp="$RCM_VENV/.rcm_requirements.sha256"
 want="$(cat requirements.txt requirements-dev.txt setup.py | sha256sum | cut -d' ' -f1)"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -x "$RCM_VENV/bin/python" ]; then

@@ -56,9 +56,13 @@ def _parameters() -> tuple[ParameterSpec, ...]:
 
 
 class CameraNode(ProcessNode):
+    @classmethod
+    def parameter_specs(cls) -> tuple[ParameterSpec, ...]:
+        return _parameters()
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("camera", **kwargs)
-        self.params = ValidatedParameters(self, _parameters(), self._on_parameters)
+        self.params = ValidatedParameters(self, self.parameter_specs(), self._on_parameters)
         p = self.params
         lower_priority(p["niceness"], self.get_logger())  # rendering never takes the control loop's CPU
         self.world = build_world("ideal")  # kinematics and appearance only

@@ -110,6 +110,8 @@ PARAMETERS = [
     ),
     NICENESS,
 ]
+TOPICS = ParameterSpec("topics", [], "topics to record; [] = all", read_only=True)  # declared by declare_string_list
+EXCLUDE_TOPICS = ParameterSpec("exclude_topics", [], "never recorded", read_only=True)
 
 
 def output_path(pattern: str, now: float | None = None) -> str:
@@ -120,14 +122,18 @@ def output_path(pattern: str, now: float | None = None) -> str:
 class RecorderNode(ProcessNode):
     """Subscribes raw to the selected topics and appends every received message to a BagWriter."""
 
+    @classmethod
+    def parameter_specs(cls) -> tuple[ParameterSpec, ...]:
+        return (*PARAMETERS, TOPICS, EXCLUDE_TOPICS)
+
     def __init__(self, **kwargs: Any):
         super().__init__("recorder", **kwargs)
         self._closed = False
         try:
             self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
             lower_priority(self.params["niceness"], self.get_logger())  # best effort: control comes first
-            self.include = [self._expand(t) for t in declare_string_list(self, "topics", "topics to record; [] = all")]
-            self.exclude = [self._expand(t) for t in declare_string_list(self, "exclude_topics", "never recorded")]
+            self.include = [self._expand(t) for t in declare_string_list(self, TOPICS)]
+            self.exclude = [self._expand(t) for t in declare_string_list(self, EXCLUDE_TOPICS)]
             self.writer = BagWriter(
                 output_path(self.params["output"]), self.params["chunk_size"], self.params["compression"]
             )

@@ -63,10 +63,16 @@ PARAMETERS = [
     ),
     ParameterSpec("clock_rate_hz", 100.0, "/clock publishing rate (wall Hz)", low=1.0, high=10000.0, read_only=True),
 ]
+TOPICS = ParameterSpec("topics", [], "topics to replay; [] = all", read_only=True)  # declared by declare_string_list
+EXCLUDE_TOPICS = ParameterSpec("exclude_topics", [], "topics not replayed", read_only=True)
 
 
 class ReplayNode(ProcessNode):
     """Plays a bag back on its topics; ``done`` is set (and the process stopped) at the end."""
+
+    @classmethod
+    def parameter_specs(cls) -> tuple[ParameterSpec, ...]:
+        return (*PARAMETERS, TOPICS, EXCLUDE_TOPICS)
 
     def __init__(self, **kwargs: Any):
         super().__init__("replay", **kwargs)
@@ -74,8 +80,8 @@ class ReplayNode(ProcessNode):
         self._timeline: PlaybackClock | None = None
         try:
             self.params = ValidatedParameters(self, PARAMETERS, self._on_parameters)
-            include = declare_string_list(self, "topics", "topics to replay; [] = all")
-            exclude = declare_string_list(self, "exclude_topics", "topics not replayed")
+            include = declare_string_list(self, TOPICS)
+            exclude = declare_string_list(self, EXCLUDE_TOPICS)
             self.reader = BagReader(self.params["bag"])
             self.selected = self._select(include, exclude)
         except (BagError, ValueError) as exc:

@@ -56,6 +56,29 @@ def one_of(options: Sequence[str]) -> Check:
     return check
 
 
+def describe_parameters(specs: Sequence[ParameterSpec], overrides: dict[str, Any] | None = None) -> str:
+    """One line per parameter: name, default, range, description; ``overrides`` (a parameter
+    file's values) shown where they differ from the default. The text of a node's ``--help``."""
+    overrides = overrides or {}
+    width = max((len(spec.name) for spec in specs), default=0)
+    lines = []
+    for spec in specs:
+        limits = []
+        if spec.low is not None or spec.high is not None:
+            limits.append(f"[{'' if spec.low is None else spec.low}, {'' if spec.high is None else spec.high}]")
+        if spec.length is not None:
+            limits.append(f"{spec.length} values")
+        if spec.read_only:
+            limits.append("read-only")
+        line = f"  {spec.name:<{width}}  {spec.default!r}  {spec.description}"
+        if limits:
+            line += f" ({', '.join(limits)})"
+        if spec.name in overrides and overrides[spec.name] != spec.default:
+            line += f"; parameter file: {overrides[spec.name]!r}"
+        lines.append(line)
+    return "\n".join(lines)
+
+
 def subset_of(options: Sequence[str]) -> Check:
     """A check accepting lists whose items are all among ``options``."""
 
@@ -156,10 +179,11 @@ class ValidatedParameters:
         return self.values[name]
 
 
-def declare_string_list(node: Node, name: str, description: str) -> list[str]:
-    """A read-only string-array parameter; unset or [] is the empty list (rclpy cannot type an empty list)."""
-    descriptor = ParameterDescriptor(description=description, read_only=True)
-    value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
+def declare_string_list(node: Node, spec: ParameterSpec) -> list[str]:
+    """``spec`` as a read-only string-array parameter whose default is []: declared by type, since
+    rclpy cannot type an empty list; unset or [] is the empty list."""
+    descriptor = ParameterDescriptor(description=spec.description, read_only=True)
+    value = node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, descriptor).value
     return list(value or [])
 
 

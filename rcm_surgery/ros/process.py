@@ -2,23 +2,29 @@
 
 Every node derives from ``ProcessNode``: ``exit_code`` (the process exits with the worst of its
 nodes'), ``request_stop()`` (ends the process, e.g. the operator at the end of a run) and
-``close()`` (called once before the node is destroyed). ``spin_nodes`` runs one or several of
-them in one process (composition) until SIGINT/SIGTERM or a stop request.
+``close()`` (called once before the node is destroyed) and ``parameter_specs()`` (what it
+declares, for ``--help``). ``spin_nodes`` runs one or several of them in one process
+(composition) until SIGINT/SIGTERM or a stop request.
 """
 
 from __future__ import annotations
 
 import gc
+import itertools
 import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
+import yaml
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+from rcm_surgery.ros.parameters import ParameterSpec, describe_parameters
 
 
 class ProcessNode(Node):
@@ -46,6 +52,39 @@ class ProcessNode(Node):
 
     def close(self) -> None:
         """Release what the node holds (files, renderers) before it is destroyed; idempotent."""
+
+    @classmethod
+    def parameter_specs(cls) -> Sequence[ParameterSpec]:
+        """The parameters the node declares: its module's ``PARAMETERS`` unless the class says otherwise."""
+        return tuple(getattr(sys.modules[cls.__module__], "PARAMETERS", ()))
+
+
+def _parameter_files(args: Sequence[str]) -> dict[str, Any]:
+    """The ``ros__parameters`` of every ``--params-file`` in ``args``, later files winning."""
+    values: dict[str, Any] = {}
+    for flag, path in itertools.pairwise(args):
+        if flag == "--params-file":
+            try:
+                content = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+            except (OSError, yaml.YAMLError) as exc:
+                raise SystemExit(f"cannot read parameter file {path}: {exc}") from None
+            for section in content.values():
+                if isinstance(section, dict):
+                    values.update(section.get("ros__parameters") or {})
+    return values
+
+
+def node_help(factories: Sequence[Callable[[], ProcessNode]], args: Sequence[str]) -> str:
+    """``--help``: each node's description and parameters, with the values of the given parameter files."""
+    overrides = _parameter_files(args)
+    parts = []
+    for factory in factories:
+        module = sys.modules[factory.__module__]
+        summary = (module.__doc__ or factory.__name__).strip().split("\n\n")[0]
+        specs = factory.parameter_specs()
+        heading = "Parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE):"
+        parts.append(f"{summary}\n\n{heading}\n{describe_parameters(specs, overrides)}\n")
+    return "\n".join(parts)
 
 
 def publish_delivered(node: Node, publisher: Any, msg: Any, timeout_s: float = 1.0) -> bool:
@@ -89,8 +128,14 @@ def spin_nodes(
     A node whose construction raises one of ``startup_errors`` (an invalid parameter, a bad
     file) ends the process with ``STARTUP_ERROR`` and the reason on stderr, not a traceback.
     rclpy's own signal handling is replaced: the EventsExecutor does not return on shutdown by
-    itself, so the loop spins in slices and checks a stop flag.
+    itself, so the loop spins in slices and checks a stop flag. ``-h``/``--help`` before any
+    ``--ros-args`` prints the nodes' parameters instead (``node_help``) and starts nothing.
     """
+    argv = list(sys.argv[1:] if args is None else args)
+    own = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "-h" in own or "--help" in own:
+        print(node_help(factories, argv))
+        return 0
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
