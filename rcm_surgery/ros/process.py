@@ -23,6 +23,7 @@ import yaml
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from rcm_surgery.ros.parameters import ParameterSpec, describe_parameters
 
@@ -114,6 +115,24 @@ def make_executor(kind: str = "events") -> rclpy.executors.Executor:
     raise ValueError(f"unknown executor {kind!r}: use 'events' or 'single'")
 
 
+class _StopEvent(threading.Event):
+    """The process's stop request (a signal, a node's ``request_stop``); setting it also ends the
+    executor's current spin slice, so a stop takes effect after the callback that asked for it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._slice = Future()
+
+    def new_slice(self) -> Future:
+        self._slice = Future()
+        return self._slice
+
+    def set(self) -> None:
+        super().set()
+        if not self._slice.done():
+            self._slice.set_result(None)
+
+
 STARTUP_ERROR = 2  # exit status when a node cannot start (bad parameter, unreadable file)
 
 
@@ -137,7 +156,7 @@ def spin_nodes(
         print(node_help(factories, argv))
         return 0
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
+    stop = _StopEvent()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[ProcessNode] = []
     status = 0
@@ -157,7 +176,9 @@ def spin_nodes(
             node.attach_stop_event(stop)
             spinner.add_node(node)
         while not stop.is_set():
-            spinner.spin_once(timeout_sec=0.1)
+            # Slices of 0.1 s that the executor loops through in C++ (spin_once returns to Python
+            # after every callback: ~11 % more CPU per cycle, bench_graph lockstep_composed).
+            spinner.spin_until_future_complete(stop.new_slice(), timeout_sec=0.1)
         status = max((node.exit_code for node in nodes), default=0)
     finally:
         for node in nodes:
