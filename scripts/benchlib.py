@@ -309,6 +309,10 @@ def run_graph(
         rclpy.shutdown(context=context)
     if end_ns:
         diagnostics = [a for a in diagnostics if _stamp_ns(a.header.stamp) <= end_ns[0]]
+        # After "end" the operator waits (up to a DDS heartbeat, 3 s) for its events to be
+        # acknowledged; composed, that holds the driver too: not part of the run. /clock comes
+        # every 10 ms, so a held clock reads up to 10 ms before "end": a margin of 0.1 s.
+        samples = [s for s in samples if s.sim < end_ns[0] * 1e-9 - 0.1]
     return _summary(tree, spec, samples, diagnostics, exit_code, warmup_sim_s, workdir)
 
 
