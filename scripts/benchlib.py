@@ -31,7 +31,6 @@ ROOT = Path(__file__).resolve().parents[1]
 # SIGTERM (a timeout, a CI runner) ends a benchmark through its clean-up: every process it started is stopped.
 signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
 WORKTREES = ROOT / ".bench" / "worktrees"
-CONTROL_NODES = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller", "operator")
 STREAMS = ("task_torque", "nullspace_torque", "operator_wrench")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -154,6 +153,8 @@ def graph_processes(
     tree: SourceTree, spec: GraphSpec, calibration: Path | None, workdir: Path
 ) -> list[tuple[str, list[str]]]:
     """(name, command) of every process of the graph; the operator's process (or the composed one) first."""
+    from rcm_surgery.tools.control_graph import CONTROL_NODES  # this checkout's; older trees have the same
+
     per_node = {
         "robot_driver": [
             "-p",
@@ -242,6 +243,8 @@ def run_graph(
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
+    from rcm_surgery.ros.messages import stamp_ns
+
     workdir = Path(tempfile.mkdtemp(prefix=f"bench_{tree.label}_"))
     env = tree.env()
     env["ROS_DOMAIN_ID"] = str(domain)
@@ -270,7 +273,7 @@ def run_graph(
 
     def on_event(array) -> None:
         if array.status and array.status[0].message == "end":
-            end_ns.append(_stamp_ns(array.header.stamp))
+            end_ns.append(stamp_ns(array.header.stamp))
 
     node.create_subscription(DiagnosticArray, "/experiment/events", on_event, events_qos)
     processes = graph_processes(tree, spec, calibration, workdir)
@@ -308,16 +311,12 @@ def run_graph(
         node.destroy_node()
         rclpy.shutdown(context=context)
     if end_ns:
-        diagnostics = [a for a in diagnostics if _stamp_ns(a.header.stamp) <= end_ns[0]]
+        diagnostics = [a for a in diagnostics if stamp_ns(a.header.stamp) <= end_ns[0]]
         # After "end" the operator waits (up to a DDS heartbeat, 3 s) for its events to be
         # acknowledged; composed, that holds the driver too: not part of the run. /clock comes
         # every 10 ms, so a held clock reads up to 10 ms before "end": a margin of 0.1 s.
         samples = [s for s in samples if s.sim < end_ns[0] * 1e-9 - 0.1]
     return _summary(tree, spec, samples, diagnostics, exit_code, warmup_sim_s, workdir)
-
-
-def _stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def _summary(tree, spec, samples, diagnostics, exit_code, warmup_sim_s, workdir) -> dict:

@@ -35,7 +35,9 @@ def _factories() -> dict[str, Callable[[], ProcessNode]]:
     }
 
 
-DEFAULT_NODES = "robot_driver,trajectory_generator,impedance_controller,nullspace_controller,operator"
+# The control graph: the driver, the three controllers and the operator (the default of --nodes).
+CONTROL_NODES = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller", "operator")
+DEFAULT_NODES = ",".join(CONTROL_NODES)
 # The realtime-critical nodes, like the paper's OROCOS components next to the FRI server: composed, the
 # critical path crosses no process boundary (the other control nodes compute one cycle ahead).
 CONTROL_BOX = ("robot_driver", "impedance_controller", "nullspace_controller")

@@ -30,9 +30,8 @@ from pathlib import Path
 
 from rcm_surgery.config import config_dir, config_path
 from rcm_surgery.scenario.experiment import Experiment, load_experiment
-from rcm_surgery.tools.control_graph import CONTROL_BOX
+from rcm_surgery.tools.control_graph import CONTROL_BOX, CONTROL_NODES
 
-CONTROL_NODES = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller", "operator")
 STOP_TIMEOUT_S = 5.0  # wall s a process gets to finish after SIGINT before SIGKILL
 READY_TIMEOUT_S = 60.0  # wall s for a started node to appear in the ROS graph
 PROGRESS_PERIOD_S = 5.0
