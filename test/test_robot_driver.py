@@ -164,7 +164,9 @@ def test_watchdog_holds_the_robot(domain, tmp_path, failure):
             driver(
                 "lockstep_inputs:=[task_torque, nullspace_torque]",
                 f"watchdog_cycles:={watchdog}",
-                "lockstep_timeout:=0.05",
+                # Silence: a short timeout keeps the 10 silent cycles short. NaN: every state is
+                # answered, and a long timeout means no cycle steps on without its command.
+                f"lockstep_timeout:={0.05 if failure == 'silence' else 2.0}",
             )
         ],
         ros_env(domain),
