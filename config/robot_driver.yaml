@@ -12,6 +12,7 @@ robot_driver:
     manual_damping: [2.0, 2.0, 1.0, 1.0, 0.5, 0.2, 0.2]        # N m s/rad (hand-guiding feel; assumption)
     hold_stiffness: [600.0, 600.0, 300.0, 300.0, 150.0, 60.0, 60.0]
     hold_damping: [40.0, 40.0, 20.0, 20.0, 8.0, 3.0, 3.0]
+    hold_brakes: true              # hold = the joint brakes (the LWR's safety stop); false = the joint impedance above
     # Initial configuration: tool pose + swivel angle (analytic IK), or initial_joint_positions (7 values).
     initial_joint_positions: [0.0]
     initial_tool_position: [-0.4502, 0.3633, 0.2081]  # 5 cm above the incision, along the Exp. 1 tool axis

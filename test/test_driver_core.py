@@ -94,7 +94,7 @@ def test_watchdog_holds_when_a_stream_falls_silent_and_the_hold_resists_a_push(m
     assert server.cycle - silent_from == 5, "hold in the cycle that counts the fifth miss"
     assert server.supervisor.hold_reason == "nullspace_torque silent for 5 cycles"
     held = server.robot.hold_configuration.copy()
-    # A 20 N push on the elbow for 1 s: the hold's joint springs keep the arm near where it was held.
+    # A 20 N push on the elbow for 1 s: the hold's brakes keep the arm where it was held.
     push = (20.0, 0.0, 0.0)
     for _ in range(500):
         server.apply_wrench(server.stamp_ns, "lwr_link_4", push, (0.0, 0.0, 0.0))
@@ -107,8 +107,8 @@ def test_watchdog_holds_when_a_stream_falls_silent_and_the_hold_resists_a_push(m
         free.apply_wrench(free.stamp_ns, "lwr_link_4", push, (0.0, 0.0, 0.0))
         free.advance(())
     free_motion = np.abs(free.robot.q - start).max()
-    # Measured: 0.9 mrad held, 90 mrad free.
-    assert held_motion < 2e-3 and free_motion > 30 * held_motion, (held_motion, free_motion)
+    # Measured: 0 held (ideal brakes), 90 mrad free.
+    assert held_motion == 0.0 and free_motion > 0.03, (held_motion, free_motion)
 
 
 def test_measurement_is_taken_once_per_cycle(model):
@@ -172,6 +172,57 @@ def test_lockstep_schedule_waits_for_required_inputs_then_not_for_dead_ones():
     alive["nullspace_torque"] = True
     assert not ready()  # ... a live one is
     assert LockstepSchedule((), 2.0).started  # nothing to wait for: free running from the start
+
+
+def test_a_stream_that_missed_a_cycle_is_not_awaited_until_it_sends_again(model):
+    server, _ = _server(model, watchdog=10)
+    _answer(server)
+    server.advance(("task_torque", "nullspace_torque"))
+    assert server.awaited("task_torque") and server.awaited("nullspace_torque")
+    _answer(server, streams=("task_torque",))  # the null-space controller died: the cycle timed out
+    server.advance(("task_torque", "nullspace_torque"))
+    assert server.awaited("task_torque") and not server.awaited("nullspace_torque")
+    assert server.alive("nullspace_torque"), "one missed cycle: alive, only not awaited"
+    server.command("nullspace_torque", server.stamp_ns - PERIOD_NS, server.joint_names, [0.0] * 7)  # late
+    assert server.awaited("nullspace_torque"), "heard from again: awaited again"
+    server.command("nullspace_torque", server.stamp_ns, server.joint_names, [0.0, 1.0])  # invalid, still heard
+    assert server.streams["nullspace_torque"].invalid == 1 and server.awaited("nullspace_torque")
+
+
+def test_a_silent_operator_stops_pushing(model):
+    server, _ = _server(model, watchdog=5)
+    for _ in range(3):
+        server.apply_wrench(server.stamp_ns, "lwr_link_4", (20.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        server.advance(("operator_wrench",))
+    assert server.wrench is not None and server.wrench.force[0] == 20.0
+    for cycle in range(5):  # FRI re-uses the last input of a stream that missed a cycle ...
+        assert server.wrench is not None, f"dropped after {cycle} missed cycles"
+        server.advance(("operator_wrench",))
+    assert server.wrench is None  # ... but a push from a hand silent for the watchdog's cycles ends
+
+
+@pytest.mark.parametrize("profile", ["ideal", "realistic"])
+def test_hold_brakes_keep_a_pushed_arm_still_the_joint_impedance_hold_does_not(model, profile):
+    """20 N on the elbow (link 4) for 1 s in hold: the brakes keep the tool tip still; the joint impedance moves."""
+    moved = {}
+    for brakes in (True, False):
+        server, _ = _server(model, profile)
+        server.robot.settings.hold_brakes = brakes
+        assert server.request_mode("hold") is None
+        start = server.measurement().tip_position
+        for _ in range(500):
+            _answer(server)
+            server.apply_wrench(server.stamp_ns, "lwr_link_4", (0.0, 20.0, 0.0), (0.0, 0.0, 0.0))
+            server.advance(("task_torque", "nullspace_torque", "operator_wrench"))
+        moved[brakes] = float(np.linalg.norm(server.measurement().tip_position - start))
+        reports = {r.name: dict(r.values) for r in server.reports("lockstep")}
+        assert reports["robot"]["hold_since"] == "0.000" and reports["robot"]["mode"] == "hold"
+    print(
+        f"\n{profile}: 20 N elbow push for 1 s in hold moved the tool tip {moved[True] * 1e3:.4f} mm "
+        f"with brakes, {moved[False] * 1e3:.2f} mm with the joint impedance hold"
+    )
+    assert moved[True] < 1e-6
+    assert moved[False] > 1e-3, "the push must move an arm held by joint impedance (else the test shows nothing)"
 
 
 def test_server_keeps_inputs_for_their_cycle_and_applies_late_ones_as_the_latest(model):

@@ -148,7 +148,13 @@ def _publish_trocar(probe: Probe) -> None:
 @pytest.mark.parametrize("failure", ["silence", "nan"])
 def test_watchdog_holds_the_robot(domain, tmp_path, failure):
     probe = Probe(domain)
-    answerer = Answerer(probe, torque_streams=("task_torque", "nullspace_torque"))
+    push_from: list[int] = []  # staff push the elbow (20 N) from the fault on
+
+    def wrench(stamp: int):
+        force = (0.0, 20.0, 0.0) if push_from and stamp >= push_from[0] else (0.0, 0.0, 0.0)
+        return "lwr_link_4", force, (0.0, 0.0, 0.0)
+
+    answerer = Answerer(probe, wrench=wrench, torque_streams=("task_torque", "nullspace_torque"))
     hold_seen_at: list[int] = []  # latest state stamp when the hold mode message arrived
 
     def on_mode(msg: String) -> None:
@@ -182,6 +188,7 @@ def test_watchdog_holds_the_robot(domain, tmp_path, failure):
         probe.spin_until(lambda: modes and modes[-1].data == "operative", 10, "operative")
         probe.spin(0.5)
         last_answered = stamp_ns(answerer.states[-1].header.stamp)
+        push_from.append(last_answered)
         if failure == "silence":
             answerer.streams = ["task_torque"]  # the null-space stream stops
         else:
@@ -195,9 +202,11 @@ def test_watchdog_holds_the_robot(domain, tmp_path, failure):
     cycles_to_hold = (hold_seen_at[0] - last_answered) / period
     limit = watchdog + 2 if failure == "silence" else 2
     assert cycles_to_hold <= limit, f"hold after {cycles_to_hold} cycles"
-    xyz = _positions(poses[hold_seen_at[1] :])  # from the hold on
+    xyz = _positions(poses[hold_seen_at[1] :])  # from the hold on, pushed all along
     assert len(xyz) > 100
-    assert np.linalg.norm(xyz - xyz[0], axis=1).max() < 1e-3
+    moving = _positions(poses[hold_seen_at[1] - 20 : hold_seen_at[1]])
+    print(f"\n{failure}: tool tip moved {np.ptp(moving, axis=0).max() * 1e3:.3f} mm in the 20 cycles before the hold")
+    assert np.linalg.norm(xyz - xyz[-1], axis=1).max() < 1e-6, "the brakes hold the pushed arm"
 
 
 def test_realtime_statistics(domain, tmp_path):

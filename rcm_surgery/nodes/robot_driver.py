@@ -111,6 +111,11 @@ PARAMETERS = (
         "hold_damping", list(HOLD_DAMPING), "joint damping of the hold mode (N m s/rad)", low=0.0, high=500.0, length=7
     ),
     ParameterSpec(
+        "hold_brakes",
+        True,
+        "the hold mode engages the joint brakes (the arm stays put when pushed); false = joint impedance hold",
+    ),
+    ParameterSpec(
         "initial_joint_positions", [0.0], "initial joints (rad, 7 values); [0.0] = use the tool pose", read_only=True
     ),
     ParameterSpec(
@@ -154,6 +159,7 @@ class RobotDriver(ProcessNode):
             manual_damping=np.array(p["manual_damping"], dtype=float),
             hold_stiffness=np.array(p["hold_stiffness"], dtype=float),
             hold_damping=np.array(p["hold_damping"], dtype=float),
+            hold_brakes=p["hold_brakes"],
             limit_margin=p["joint_limit_margin"],
         )
         robot = SimulatedLWR(build_world(p["profile"]), model, settings)
@@ -225,8 +231,9 @@ class RobotDriver(ProcessNode):
         for name in SETTINGS:
             if name in changed:
                 setattr(s, name, np.array(changed[name], dtype=float))
-        if "compensate_external_torque" in changed:
-            s.compensate_external_torque = changed["compensate_external_torque"]
+        for flag in ("compensate_external_torque", "hold_brakes"):
+            if flag in changed:
+                setattr(s, flag, changed[flag])
         if "joint_limit_margin" in changed:
             s.limit_margin = changed["joint_limit_margin"]
         if "watchdog_cycles" in changed:
@@ -277,7 +284,7 @@ class RobotDriver(ProcessNode):
 
     # -- lockstep ---------------------------------------------------------------------------
     def _ready(self) -> bool:
-        return self.schedule.ready(self.server.answered, self.server.alive)
+        return self.schedule.ready(self.server.answered, self.server.awaited)
 
     def _maybe_step(self) -> None:
         if self.lockstep and self._ready():

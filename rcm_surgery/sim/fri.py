@@ -41,6 +41,9 @@ class StreamStats:
     invalid: int = 0
     late: int = 0  # inputs that came after a newer one was applied (ignored)
     last_stamp_ns: int | None = None
+    # False once a cycle stepped without this stream's answer, until anything arrives from it again:
+    # lockstep stops waiting for a stream that died (one timeout, not one per cycle).
+    responsive: bool = True
     histogram: np.ndarray = field(default_factory=lambda: np.zeros(HISTOGRAM_BINS + 1, dtype=np.int64))
 
     def record_latency(self, latency_s: float) -> None:
@@ -63,6 +66,7 @@ class StreamStats:
         else:
             self.consecutive_missed += 1
             self.total_missed += 1
+            self.responsive = False
 
     @property
     def answer_rate(self) -> float:
@@ -83,6 +87,10 @@ class StreamStats:
         """Received within the last ``watchdog_cycles`` cycles."""
         return self.last_stamp_ns is not None and self.consecutive_missed < watchdog_cycles
 
+    def heard(self) -> None:
+        """Something (valid or not) arrived from this stream."""
+        self.responsive = True
+
     def report(self) -> list[tuple[str, str]]:
         """(key, value) pairs of this stream's statistics for /diagnostics."""
         p50, p99 = self.latency_percentiles()
@@ -94,6 +102,7 @@ class StreamStats:
             ("run_latency_p99_us", f"{self.run_percentile(99) * 1e6:.0f}"),
             ("missed_cycles", str(self.total_missed)),
             ("consecutive_missed", str(self.consecutive_missed)),
+            ("last_stamp", "" if self.last_stamp_ns is None else f"{self.last_stamp_ns * 1e-9:.3f}"),
             ("cycles", str(self.total_cycles)),
             ("invalid_commands", str(self.invalid)),
             ("late_commands", str(self.late)),

@@ -67,6 +67,7 @@ class FriServer:
         self._inbox: dict[str, dict[int, object]] = {name: {} for name in INPUTS}
         self._applied: dict[str, int] = dict.fromkeys(INPUTS, -1)
         self.trocar_registered = False
+        self.hold_since_ns: int | None = None  # sim time of the state at which the last hold began
         self.saturated_cycles = 0
         self.cycle = 0
         self.external_estimate = robot.external_torque_estimate()
@@ -103,6 +104,8 @@ class FriServer:
     def _set_mode(self, mode: str, why: str) -> None:
         if self.supervisor.switch(mode):
             self.robot.latch_hold_configuration()
+        if mode == "hold":
+            self.hold_since_ns = self.stamp_ns
         self.log("info", f"mode {mode} ({why})")
         self.on_mode(mode, why)
 
@@ -152,6 +155,7 @@ class FriServer:
     def reject(self, name: str, reason: str) -> None:
         """Count and log an invalid input; an invalid torque command zeroes that stream and holds."""
         self.streams[name].invalid += 1
+        self.streams[name].heard()
         self.log("error", f"invalid {name} command rejected: {reason}")
         if name in TORQUE_INPUTS:
             self.commands[name] = np.zeros(7)
@@ -161,6 +165,7 @@ class FriServer:
     def _received(self, name: str, stamp: int, value: object, latency_s: float) -> None:
         """Keep an input for the cycle it answers; one for a cycle already stepped applies at once if newer."""
         stats, inbox = self.streams[name], self._inbox[name]
+        stats.heard()
         if stamp == self.stamp_ns and stamp not in inbox:  # the first answer to the current state
             stats.record_latency(latency_s)
         stats.last_stamp_ns = stamp if stats.last_stamp_ns is None else max(stats.last_stamp_ns, stamp)
@@ -191,6 +196,12 @@ class FriServer:
         """Whether ``name`` answered within the last ``watchdog_cycles`` cycles."""
         return self.streams[name].alive(self.watchdog_cycles)
 
+    def awaited(self, name: str) -> bool:
+        """Whether lockstep waits for ``name``: alive, and heard from since the last cycle it missed
+        (a stream that died costs one lockstep timeout, then the watchdog's cycles run at once)."""
+        stats = self.streams[name]
+        return stats.responsive and stats.alive(self.watchdog_cycles)
+
     # -- the cycle --------------------------------------------------------------------------
     def advance(self, required: Sequence[str]) -> None:
         """Account for the inputs of cycle k, apply Eq. 8 (or the mode's law), step one period: state k+1.
@@ -208,7 +219,15 @@ class FriServer:
                 del inbox[old]
             if stats.last_stamp_ns is None and name not in required:
                 continue
+            if not on_time and stats.responsive and name in required:
+                self.log(
+                    "warning",
+                    f"{name} did not answer the state at {stamp * 1e-9:.3f} s in time: "
+                    "not awaited until it sends again",
+                )
             stats.record_cycle(on_time)
+            if name == "operator_wrench" and stats.consecutive_missed >= self.watchdog_cycles:
+                self.wrench = None  # the hand that sent it is gone: no push stays on forever
         reason = self.supervisor.watchdog(self.streams, self.watchdog_cycles, self.robot.near_joint_limit)
         if reason is not None:
             self.hold(reason)
@@ -216,7 +235,8 @@ class FriServer:
             self.mode, self.commands["task_torque"], self.commands["nullspace_torque"], self.external_estimate
         )
         self.saturated_cycles += saturated
-        self.robot.step(tau, [self.wrench] if self.wrench is not None else [], self.period_ns * 1e-9)
+        braked = self.mode == "hold" and self.robot.settings.hold_brakes
+        self.robot.step(tau, [self.wrench] if self.wrench is not None else [], self.period_ns * 1e-9, braked)
         self.external_estimate = self.robot.external_torque_estimate()
         self.cycle += 1
 
@@ -243,6 +263,10 @@ class FriServer:
             ("synchronization", synchronization),
             ("watchdog_trips", str(s.holds)),
             ("hold_reason", s.hold_reason),
+            (
+                "hold_since",
+                "" if s.mode != "hold" or self.hold_since_ns is None else f"{self.hold_since_ns * 1e-9:.3f}",
+            ),
             ("saturated_cycles", str(self.saturated_cycles)),
         ]
         reports.append(StatusReport("robot", "warn" if s.mode == "hold" else "ok", s.mode, robot))

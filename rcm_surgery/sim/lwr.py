@@ -57,6 +57,9 @@ class DriverSettings:
     manual_damping: np.ndarray = field(default_factory=lambda: np.array(MANUAL_DAMPING))
     hold_stiffness: np.ndarray = field(default_factory=lambda: np.array(HOLD_STIFFNESS))
     hold_damping: np.ndarray = field(default_factory=lambda: np.array(HOLD_DAMPING))
+    # The hold engages the joint brakes, as the LWR's safety stop does: the arm stays where it is
+    # however hard it is pushed. Without them it holds by joint impedance (hold_stiffness, hold_damping).
+    hold_brakes: bool = True
     limit_margin: float = LIMIT_MARGIN
 
 
@@ -167,8 +170,11 @@ class SimulatedLWR:
             )
         return saturate(tau, self.torque_limit)
 
-    def step(self, tau: np.ndarray, wrenches: list[AppliedWrench], duration: float) -> None:
-        """Apply joint torque ``tau`` and ``wrenches`` (held constant) for ``duration`` s of physics."""
+    def step(self, tau: np.ndarray, wrenches: list[AppliedWrench], duration: float, braked: bool = False) -> None:
+        """Apply joint torque ``tau`` and ``wrenches`` (held constant) for ``duration`` s of physics.
+
+        ``braked``: the joint brakes hold the arm at the hold configuration (ideal brakes: they
+        grip within the physics step; the wrenches still count in the torque estimate)."""
         m, d = self.world.model, self.data
         steps = max(1, round(duration / m.opt.timestep))
         for _ in range(steps):
@@ -176,6 +182,11 @@ class SimulatedLWR:
             d.qfrc_applied[:] = self._qfrc_external
             d.qfrc_applied[self.world.dof_index] += tau
             mujoco.mj_step(m, d)
+            if braked:
+                d.qpos[self.world.qpos_index] = self.hold_configuration
+                d.qvel[self.world.dof_index] = 0.0
+        # mj_step leaves the body poses of the step's start: the tool pose must be that of the new q.
+        mujoco.mj_kinematics(m, d)
         self._last_tau = tau
 
     def measure(self, external_estimate: np.ndarray) -> Measurement:

@@ -17,8 +17,9 @@ class LockstepSchedule:
 
     Before the first step every required input is awaited and state 0 is republished every
     ``REPUBLISH_S`` wall seconds for late joiners (messages sent before discovery are lost).
-    After it, a required input that is no longer alive (silent for the watchdog's cycles) is
-    not awaited; one that takes longer than ``timeout_s`` wall seconds is counted missed.
+    After it, a required input that took longer than ``timeout_s`` wall seconds is counted missed
+    and not awaited until it sends again (a dead one costs one timeout, not one per cycle), nor
+    while it is no longer alive (silent for the watchdog's cycles).
     """
 
     def __init__(self, required: Sequence[str], timeout_s: float) -> None:
@@ -26,10 +27,9 @@ class LockstepSchedule:
         self.timeout_s = float(timeout_s)
         self.started = not self.required
 
-    def ready(self, answered: Callable[[str], bool], alive: Callable[[str], bool]) -> bool:
-        """Whether every awaited input has ``answered`` the current state (an input is awaited unless, after
-        the start, it is no longer ``alive``)."""
-        return all(answered(name) or (self.started and not alive(name)) for name in self.required)
+    def ready(self, answered: Callable[[str], bool], awaited: Callable[[str], bool]) -> bool:
+        """Whether every required input has ``answered`` the current state, or (after the start) is not ``awaited``."""
+        return all(answered(name) or (self.started and not awaited(name)) for name in self.required)
 
     def on_watch(self, waited_s: float) -> str | None:
         """What to do after waiting ``waited_s`` wall s for the current state's inputs:
