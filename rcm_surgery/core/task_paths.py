@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import itertools
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
-from rcm_surgery.core.validation import finite_array
+from rcm_surgery.core.validation import MAX_WAYPOINTS, finite_array
 
 SHAPES = ("semicircle", "s", "triangle")
+MAX_SIZE = 1.0  # m: a task larger than this is beyond the arm's workspace
 
 
 @dataclass(frozen=True)
@@ -34,8 +36,29 @@ class TaskSpec:
         if self.shape not in SHAPES:
             raise ValueError(f"unknown task shape {self.shape!r}: expected one of {SHAPES}")
         finite_array(self.center, "center", (3,))
-        if not (self.size > 0.0 and self.spacing > 0.0 and self.repetitions >= 1):
-            raise ValueError("task size and spacing must be positive, repetitions >= 1")
+        if not (
+            0.0 < self.size <= MAX_SIZE
+            and self.spacing > 0.0
+            and math.isfinite(self.depth_amplitude)
+            and isinstance(self.repetitions, numbers.Integral)
+            and self.repetitions >= 1
+        ):
+            raise ValueError(
+                f"task size must be in (0, {MAX_SIZE}] m, spacing positive, depth_amplitude finite, repetitions an "
+                f"integer >= 1; got size {self.size}, spacing {self.spacing}, depth_amplitude {self.depth_amplitude}, "
+                f"repetitions {self.repetitions!r}"
+            )
+        traversal = outline_length(self.shape, self.size) / self.spacing + 6.0  # waypoints of one, at most
+        if self.repetitions > MAX_WAYPOINTS or traversal * self.repetitions > MAX_WAYPOINTS:
+            raise ValueError(
+                f"task of {self.repetitions} traversals of up to {traversal:.3g} waypoints (one every {self.spacing} "
+                f"m) exceeds the maximum of {MAX_WAYPOINTS} waypoints"
+            )
+
+
+def outline_length(shape: str, size: float) -> float:
+    """Length (m) of one traversal of ``shape_outline``'s curve."""
+    return {"semicircle": (math.pi + 2.0) * size, "s": 0.75 * math.pi * size, "triangle": 3.0 * size}[shape]
 
 
 def _polyline(corners: np.ndarray, spacing: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from rcm_surgery.core.interpolator import QuinticSegment, plan_segment
 from rcm_surgery.core.orientation import desired_tool_rotation
 from rcm_surgery.core.robot_model import RobotModel, RobotState
 from rcm_surgery.core.swivel_ik import ArmConfiguration, UnreachableError
-from rcm_surgery.core.validation import finite_array, positive_array
+from rcm_surgery.core.validation import MAX_WAYPOINTS, finite_array, positive_array
 
 # Below this distance (m) from the trocar the desired tool direction is not updated.
 ORIENTATION_MIN_DISTANCE = 1e-3
@@ -47,10 +47,12 @@ class TrajectoryLimits:
 
 
 def path_array(points: object) -> np.ndarray:
-    """A path's waypoints as a finite (n, 3) array, n >= 1 (m, base frame)."""
+    """A path's waypoints as a finite (n, 3) array, 1 <= n <= MAX_WAYPOINTS (m, base frame)."""
     points = finite_array(points, "path")
     if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
         raise ValueError(f"path must be a non-empty (n, 3) array, got shape {points.shape}")
+    if len(points) > MAX_WAYPOINTS:
+        raise ValueError(f"path of {len(points)} waypoints exceeds the maximum of {MAX_WAYPOINTS}")
     return points
 
 

@@ -8,6 +8,8 @@ from collections.abc import Iterable
 import numpy as np
 
 _EYE3 = np.eye(3)
+# Waypoints of a path or task at most: beyond, it is refused (its memory, and a reachability check of each).
+MAX_WAYPOINTS = 1_000_000
 
 
 def finite_array(value: object, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -17,7 +19,7 @@ def finite_array(value: object, name: str, shape: tuple[int, ...] | None = None)
     else:
         try:
             array = np.asarray(value, dtype=float)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: an int beyond float range
             raise ValueError(f"{name} must be numeric, got {value!r}") from exc
     if shape is not None and array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
@@ -31,7 +33,7 @@ def finite_scalar(value: object, name: str) -> float:
     """Return ``value`` as a float, raising ValueError if it is not a finite number."""
     try:
         number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"{name} must be a number, got {value!r}") from exc
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {number}")

@@ -162,9 +162,12 @@ class TrajectoryGeneratorNode(ProcessNode):
         if len(points) == 0 or not all_finite(points.ravel().tolist()):
             self.get_logger().error("path refused: empty or not finite")
             return
-        self.pending_motion = PendingMotion(
-            stamp_ns(msg.header.stamp) * 1e-9, points, "path", PathCheck(self.generator, points)
-        )
+        try:
+            check = PathCheck(self.generator, points)
+        except ValueError as exc:  # too many waypoints
+            self.get_logger().error(f"path refused: {exc}")
+            return
+        self.pending_motion = PendingMotion(stamp_ns(msg.header.stamp) * 1e-9, points, "path", check)
         self.get_logger().info(
             f"path of {len(points)} waypoints received, starts at t >= {self.pending_motion.start:.3f} s "
             "in operative mode"

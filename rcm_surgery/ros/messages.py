@@ -7,6 +7,7 @@ from __future__ import annotations
 import array
 import math
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -175,12 +176,21 @@ def _stamp_of(header) -> int:
     return stamp_ns(header.stamp)
 
 
+def _deserialized(data: bytes, msg_type: type) -> Any:
+    """rclpy's deserialization of an encapsulation the codec does not read; bytes it cannot read raise
+    CdrError too (rclpy raises RMWError, which a node's ``except CdrError`` would not catch)."""
+    try:
+        return deserialize_message(bytes(data), msg_type)  # rclpy takes bytes only
+    except RuntimeError as exc:  # rclpy's RMWError
+        raise cdr.CdrError(f"{msg_type.__name__}: {str(exc).splitlines()[0]}") from None
+
+
 def joint_state_view(data: bytes, decoder: cdr.JointStateDecoder | None = None) -> cdr.JointStateView:
     """A raw JointState (with ``decoder``: checked to carry its names); CdrError says why it is unusable."""
     try:
         return decoder.decode(data) if decoder is not None else cdr.decode_joint_state(data)
     except cdr.UnsupportedEncodingError:
-        msg = deserialize_message(data, JointState)
+        msg = _deserialized(data, JointState)
         view = cdr.JointStateView(
             _stamp_of(msg.header),
             msg.header.frame_id,
@@ -204,7 +214,7 @@ def _decoded(data: bytes, decode, msg_type: type, view_of):
     try:
         return decode(data)
     except cdr.UnsupportedEncodingError:
-        return view_of(deserialize_message(data, msg_type))
+        return view_of(_deserialized(data, msg_type))
 
 
 def pose_view(data: bytes) -> cdr.PoseView:
@@ -233,7 +243,7 @@ def image_view(data: bytes) -> cdr.ImageView:
     try:
         return cdr.decode_image(data)
     except cdr.UnsupportedEncodingError:
-        msg = deserialize_message(data, Image)
+        msg = _deserialized(data, Image)
         return cdr.ImageView(
             _stamp_of(msg.header),
             msg.header.frame_id,

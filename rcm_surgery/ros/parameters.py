@@ -94,8 +94,37 @@ def as_values(value: Any) -> list:
     return list(value) if isinstance(value, (list, tuple, array.array)) else [value]
 
 
+def _kind(value: Any) -> str:
+    """The parameter type of a scalar: bool, integer, double or string (other: its Python type)."""
+    for kind, name in ((bool, "bool"), (int, "integer"), (float, "double"), (str, "string")):
+        if isinstance(value, kind):
+            return name
+    return type(value).__name__
+
+
+def _type_error(spec: ParameterSpec, value: Any) -> str | None:
+    """Why ``value`` is not of ``spec``'s type (that of its default; an integer is a double too), or None."""
+    expected_array = isinstance(spec.default, list)
+    if expected_array != isinstance(value, (list, tuple, array.array)):
+        shape = "an array" if expected_array else "a single value"
+        return f"{spec.name}: expected {shape}, got {value!r}"
+    items = list(value) if expected_array else [value]
+    defaults = spec.default if expected_array else [spec.default]
+    if not defaults:  # an empty default (a string list declared by type): any one kind of item
+        kinds = {_kind(v) for v in items}
+        ok = len(kinds) <= 1 and kinds <= {"bool", "integer", "double", "string"}
+        return None if ok else f"{spec.name}: expected items of one type, got {value!r}"
+    want = _kind(defaults[0])
+    accepted = {want, "integer"} if want == "double" else {want}
+    wrong = [v for v in items if _kind(v) not in accepted]
+    return f"{spec.name}: expected {want} values, got {wrong[0]!r}" if wrong else None
+
+
 def validate_value(spec: ParameterSpec, value: Any, current: dict[str, Any]) -> str | None:
     """Why ``value`` is not acceptable for ``spec``, or None."""
+    reason = _type_error(spec, value)
+    if reason is not None:
+        return reason
     values = as_values(value)
     if not all(not isinstance(v, float) or math.isfinite(v) for v in values):
         return f"{spec.name}: NaN or inf is not allowed"

@@ -9,6 +9,7 @@ profile on a robot body), ``set_parameter`` (on another node), ``end``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 
 from rcm_surgery.config import load_yaml
 from rcm_surgery.core.task_paths import TaskSpec
+from rcm_surgery.core.validation import finite_array
 
 ACTIONS = ("task", "target", "push", "set_parameter", "end")
 PUSH_DIRECTIONS = ("+psi", "-psi")
@@ -77,28 +79,47 @@ def task_specs(tasks_file: str = "tasks.yaml") -> dict[str, TaskSpec]:
     }
 
 
+def _is_number(value: object) -> bool:
+    """A finite int or float (not a bool; not an int beyond the float range)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _action(entry: dict, tasks: dict[str, TaskSpec]) -> Action:
+    if not isinstance(entry, dict):
+        raise ValueError(f"a timeline entry must be a mapping, got {entry!r}")
     entry = dict(entry)
-    at, kind = float(entry.pop("at")), str(entry.pop("action"))
-    if not math.isfinite(at) or at < 0.0:
-        raise ValueError(f"action time must be finite and >= 0, got {at}")
-    if kind not in ACTIONS:
+    at, kind = entry.pop("at", None), entry.pop("action", None)
+    if not _is_number(at) or at < 0.0:
+        raise ValueError(f"action time 'at' must be a finite number >= 0, got {at!r}")
+    at = float(at)
+    if not isinstance(kind, str) or kind not in ACTIONS:
         raise ValueError(f"unknown action {kind!r}: expected one of {ACTIONS}")
     if kind == "task":
-        if entry.get("name") not in tasks:
-            raise ValueError(f"unknown task {entry.get('name')!r}: expected one of {sorted(tasks)}")
-        entry["repetitions"] = int(entry.get("repetitions", 1))
+        name = entry.get("name")
+        if not isinstance(name, str) or name not in tasks:
+            raise ValueError(f"unknown task {name!r}: expected one of {sorted(tasks)}")
+        repetitions = entry.get("repetitions", 1)
+        if isinstance(repetitions, bool) or not isinstance(repetitions, int) or repetitions < 1:
+            raise ValueError(f"task repetitions must be an integer >= 1, got {repetitions!r}")
+        dataclasses.replace(tasks[name], repetitions=repetitions)  # its checks: not too many waypoints
+        entry["repetitions"] = repetitions
     elif kind == "target":
-        if len(entry.get("position", [])) != 3:
-            raise ValueError("target needs a 3-D position")
+        entry["position"] = finite_array(entry.get("position"), "target position", (3,)).tolist()
     elif kind == "push":
         if entry.get("direction") not in PUSH_DIRECTIONS:
             raise ValueError(f"push direction must be one of {PUSH_DIRECTIONS}, got {entry.get('direction')!r}")
         for key in ("force", "duration"):
-            if not float(entry.get(key, -1.0)) > 0.0:
-                raise ValueError(f"push needs a positive {key}")
+            if not _is_number(entry.get(key)) or not entry[key] > 0.0:
+                raise ValueError(f"push needs a finite positive {key}, got {entry.get(key)!r}")
         entry.setdefault("body", "lwr_link_4")
         entry.setdefault("ramp", 0.5)
+        if not isinstance(entry["body"], str) or not _is_number(entry["ramp"]) or entry["ramp"] < 0.0:
+            raise ValueError(f"push needs a body name and a finite ramp >= 0, got {entry['body']!r}, {entry['ramp']!r}")
     elif kind == "set_parameter":
         for key in ("node", "name", "value"):
             if key not in entry:
@@ -111,7 +132,10 @@ def load_experiment(name: str) -> Experiment:
     path = name if name.endswith(".yaml") else f"experiments/{name}.yaml"
     data = load_yaml(path)
     tasks = task_specs(data.get("tasks_file", "tasks.yaml"))
-    actions = tuple(sorted((_action(a, tasks) for a in data["timeline"]), key=lambda a: a.at))
+    timeline = data.get("timeline")
+    if not isinstance(timeline, list):
+        raise ValueError(f"{path}: the timeline must be a list of actions, got {timeline!r}")
+    actions = tuple(sorted((_action(a, tasks) for a in timeline), key=lambda a: a.at))
     if not any(a.kind == "end" for a in actions):
         raise ValueError(f"{path}: the timeline needs an 'end' action")
     source = data.get("task_source", "operator")

@@ -47,6 +47,8 @@ class StreamStats:
     histogram: np.ndarray = field(default_factory=lambda: np.zeros(HISTOGRAM_BINS + 1, dtype=np.int64))
 
     def record_latency(self, latency_s: float) -> None:
+        if not 0.0 <= latency_s < float("inf"):  # a clock that went backwards or NaN: not a latency
+            return
         self.latencies.append(latency_s)
         self.histogram[min(int(latency_s / HISTOGRAM_BIN_S), HISTOGRAM_BINS)] += 1
 

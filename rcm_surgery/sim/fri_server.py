@@ -20,6 +20,10 @@ from rcm_surgery.sim.lwr import AppliedWrench, Measurement, SimulatedLWR
 from rcm_surgery.sim.modes import TORQUE_INPUTS, ModeSupervisor
 
 INPUTS = ("task_torque", "nullspace_torque", "operator_wrench")
+# Beyond these an operator wrench is refused: far above a hand's (~100 N) and enough to throw the
+# simulated arm past its joint limits or make MuJoCo reset its state.
+MAX_WRENCH_FORCE = 1000.0  # N
+MAX_WRENCH_TORQUE = 200.0  # N m
 INBOX_SIZE = 8  # inputs kept per stream for cycles not stepped yet (the operator's wrench comes a cycle ahead)
 
 
@@ -136,8 +140,12 @@ class FriServer:
     ) -> str | None:
         """The operator's wrench (N, N m in ``body``'s frame at its origin) for the state stamped ``stamp``."""
         values = [*force, *torque]
-        if len(values) != 6 or not all(math.isfinite(v) for v in values):
+        if len(force) != 3 or len(torque) != 3:
+            reason = f"{len(force)} force and {len(torque)} torque values, expected 3 and 3"
+        elif not all(math.isfinite(v) for v in values):
             reason = "NaN or inf wrench"
+        elif math.hypot(*force) > MAX_WRENCH_FORCE or math.hypot(*torque) > MAX_WRENCH_TORQUE:
+            reason = f"wrench beyond {MAX_WRENCH_FORCE:.0f} N / {MAX_WRENCH_TORQUE:.0f} N m"
         else:
             try:
                 self.robot.world.body_id(body)
@@ -253,7 +261,7 @@ class FriServer:
         reports = [
             StatusReport(name, QUALITY_DIAGNOSTIC_LEVEL[stats.quality], stats.quality, stats.report())
             for name, stats in self.streams.items()
-            if stats.total_cycles > 0
+            if stats.total_cycles > 0 or stats.invalid > 0
         ]
         s = self.supervisor
         robot = [

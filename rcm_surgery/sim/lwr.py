@@ -83,6 +83,7 @@ class SimulatedLWR:
         self.hold_configuration: np.ndarray | None = None
         self._qfrc_external = np.zeros(self.world.model.nv)
         self._last_tau = np.zeros(7)
+        self._saturated = False  # whether the last control() clipped tau_c
         self.torque_limit = self.model.limits.effort
         self._gravity_data = mujoco.MjData(self.world.model)
         self._body_ids: dict[str, int] = {}
@@ -161,14 +162,18 @@ class SimulatedLWR:
         compensation = self.model.coriolis_gravity(q, dq, validate=False)  # the plant's own state
         if mode == "operative":
             tau_ext = external_estimate if self.settings.compensate_external_torque else self._zero
-            return control_torque(task_torque, nullspace_torque, compensation, tau_ext, self.torque_limit)
+            tau, self._saturated = control_torque(
+                task_torque, nullspace_torque, compensation, tau_ext, self.torque_limit
+            )
+            return tau, self._saturated
         if mode == "manual":
             tau = manual_torque(compensation, dq, self.settings.manual_damping)
         else:
             tau = joint_hold_torque(
                 q, dq, self.hold_configuration, self.settings.hold_stiffness, self.settings.hold_damping, compensation
             )
-        return saturate(tau, self.torque_limit)
+        tau, self._saturated = saturate(tau, self.torque_limit)
+        return tau, self._saturated
 
     def step(self, tau: np.ndarray, wrenches: list[AppliedWrench], duration: float, braked: bool = False) -> None:
         """Apply joint torque ``tau`` and ``wrenches`` (held constant) for ``duration`` s of physics.
@@ -203,7 +208,7 @@ class SimulatedLWR:
             commanded_torque=self._last_tau.copy(),
             tip_position=tip,
             tip_rotation=self.data.xmat[self.world.tool_tip_body].reshape(3, 3).copy(),
-            saturated=False,
+            saturated=self._saturated,
         )
 
     def near_joint_limit(self) -> str | None:

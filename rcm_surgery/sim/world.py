@@ -58,7 +58,8 @@ class World:
     camera: int
 
     def body_id(self, name: str) -> int:
-        index = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        # MuJoCo reads the name as a C string: "lwr_link_4\0x" would be found as lwr_link_4.
+        index = -1 if "\x00" in name else mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
         if index < 0:
             raise ValueError(f"unknown body {name!r}")
         return index

@@ -168,10 +168,17 @@ def load_calibration(path: str | Path) -> Calibration:
     try:
         with open(path, encoding="utf-8") as handle:
             data = yaml.safe_load(handle)
-    except OSError as exc:
+    except (OSError, yaml.YAMLError) as exc:
         raise ValueError(f"cannot read calibration {path}: {exc}") from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path}: not a calibration file of format {FORMAT}")
+    try:
+        return _calibration(data)
+    except (KeyError, TypeError, AttributeError, OverflowError) as exc:
+        raise ValueError(f"{path}: malformed calibration ({type(exc).__name__}: {exc})") from exc
+
+
+def _calibration(data: dict) -> Calibration:
     camera = data.get("camera", {})
     return Calibration(
         base_board=_rigid(data["T_base_board"], "T_base_board"),
