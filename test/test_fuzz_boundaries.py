@@ -38,6 +38,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
+from test_node_parameters import NODES
 
 from rcm_surgery.core import trajectory as trajectory_module
 from rcm_surgery.core.robot_model import RobotModel
@@ -1081,19 +1082,6 @@ def test_the_trajectory_generator_node_refuses_a_path_of_too_many_waypoints(traj
 
 # ---------------------------------------------------------------------------------------------- 4. parameters
 
-NODES = {  # executable -> class (as test_node_parameters)
-    "robot_driver": "RobotDriver",
-    "trajectory_generator": "TrajectoryGeneratorNode",
-    "impedance_controller": "ImpedanceControllerNode",
-    "nullspace_controller": "NullspaceControllerNode",
-    "operator": "OperatorNode",
-    "camera": "CameraNode",
-    "vision": "VisionNode",
-    "calibrator": "CalibratorNode",
-    "recorder": "RecorderNode",
-    "replay": "ReplayNode",
-    "minimal_controller": "MinimalController",
-}
 CONTROL_NODES = ("robot_driver", "trajectory_generator", "impedance_controller", "nullspace_controller")
 INT64 = (-(2**63), 2**63 - 1)
 

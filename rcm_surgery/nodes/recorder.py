@@ -13,6 +13,13 @@ the recording clock (sim time from /clock with ``use_sim_time``: that of the las
 received before the message). Chunks are flushed every ``flush_period`` s (wall) so that a
 SIGKILLed recorder leaves a bag that ``rcm-bag-repair`` recovers up to the last flush;
 SIGINT/SIGTERM take what is queued and finish the bag cleanly.
+
+After every take the recorder also overwrites a small sidecar, ``<bag>/recorder_counts.json``:
+``{"counts": {topic: messages written so far}}`` (one ``pwrite``, no fsync: a SIGKILL leaves the
+page cache alone). ``rcm-bag-repair`` subtracts what it recovered and prints ``lost: N`` per
+topic: the messages the recorder had received after its last flush (or in a corrupt chunk).
+Not counted: what arrived in the last ``take_period`` before the kill (not taken yet) and what
+was held waiting for the first /clock. A clean close removes the file.
 """
 
 from __future__ import annotations
@@ -253,6 +260,10 @@ class RecorderNode(ProcessNode):
                 self._hold(message)
             else:
                 self._store(message, log_time)
+        try:
+            self.writer.write_counts()  # what rcm-bag-repair reports as lost after a kill (module docstring)
+        except OSError as exc:
+            self.get_logger().warning(f"cannot write the message counts: {exc}", throttle_duration_sec=5.0)
 
     def _log_time(self, received_ns: int) -> int | None:
         """The recording clock at a receive time; None while a sim-time recording has no /clock yet."""

@@ -14,10 +14,11 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
+from zstandard import ZstdError
 
 from rcm_surgery.recording.errors import BagError
 from rcm_surgery.recording.metadata import METADATA_FILE, TopicRecord, read_metadata, topics_of
@@ -25,8 +26,21 @@ from rcm_surgery.recording.qos import parse_qos
 
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_AND_MAGIC = 1 + 8 + 8 + 8 + 4 + len(MAGIC)
-# What a damaged tail raises inside the mcap library (short reads, garbage lengths, bad compression).
-_DAMAGE = (McapError, EOFError, struct.error, ValueError, KeyError, IndexError, MemoryError, RuntimeError)
+# What a damaged tail raises inside the mcap library (short reads, garbage lengths, bad compression):
+# bytes flipped inside a chunk make zstandard raise its ZstdError, lz4 a RuntimeError, a garbage
+# 64-bit length an OverflowError (all found by flipping bytes of a chunk, test_bag_repair.py).
+_DAMAGE = (
+    McapError,
+    EOFError,
+    struct.error,
+    ValueError,
+    KeyError,
+    IndexError,
+    MemoryError,
+    OverflowError,
+    RuntimeError,
+    ZstdError,
+)
 
 
 @dataclass(frozen=True)
@@ -117,6 +131,10 @@ def scan_mcap(
                 record = next(records)
             except StopIteration:
                 break
+            except EndOfFile:
+                if result.good_bytes < result.size:
+                    result.problem = f"incomplete record after byte {result.good_bytes}"
+                break  # else: the file ends after a complete record (no footer: set below)
             except _DAMAGE as exc:
                 result.problem = f"incomplete or damaged record after byte {result.good_bytes} ({type(exc).__name__})"
                 break

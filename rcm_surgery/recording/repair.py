@@ -7,7 +7,14 @@ A recorder killed hard (SIGKILL, power loss) leaves an MCAP file without summary
 2. if a file is not finished, writes a finished copy (summary, footer, "rosbag2" metadata
    record) and keeps the original beside it as ``<name>.mcap.truncated``;
 3. rebuilds metadata.yaml from the recovered files (an old one is kept as
-   ``metadata.yaml.stale`` if it differed).
+   ``metadata.yaml.stale`` if it differed);
+4. if the recorder's ``recorder_counts.json`` is there (see recording.writer), reports per
+   topic how many messages the recorder had written but the bag lost (``lost: N``): those
+   after its last flush and those of corrupt chunks.
+
+A damaged record (bytes flipped, garbage length) ends the recovery at the last good record
+before it; a chunk whose CRC or decompression fails is skipped. Neither is an error: the
+exit status is 0 whenever a finished bag could be written.
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ from rcm_surgery.recording.metadata import (
     write_metadata,
 )
 from rcm_surgery.recording.reader import ScanResult, channel_record, is_finished, mcap_files, scan_mcap
-from rcm_surgery.recording.writer import McapBagFile
+from rcm_surgery.recording.writer import COUNTS_FILE, McapBagFile, read_counts
 
 REPAIR_LIBRARY = "rcm_surgery rcm-bag-repair"
 
@@ -55,10 +62,20 @@ class RepairReport:
     topics: list[TopicRecord] = field(default_factory=list)
     metadata_written: bool = False
     stale_metadata: Path | None = None
+    written: dict[str, int] | None = None  # the recorder's counts (COUNTS_FILE), None if there are none
 
     @property
     def message_count(self) -> int:
         return sum(t.message_count for t in self.topics)
+
+    @property
+    def lost(self) -> dict[str, int] | None:
+        """Per topic, messages the recorder had written that the repaired bag does not hold (None: unknown)."""
+        if self.written is None:
+            return None
+        recovered = {t.name: t.message_count for t in self.topics}
+        names = sorted(set(recovered) | set(self.written))
+        return {name: max(0, self.written.get(name, 0) - recovered.get(name, 0)) for name in names}
 
     def format(self) -> str:
         lines = []
@@ -66,9 +83,11 @@ class RepairReport:
             scan = item.scan
             state = "finished" if item.was_finished else f"unfinished ({scan.problem})"
             lines.append(f"{item.path}: {state}; {scan.chunks} chunks, {scan.message_count} messages recovered")
-            lost = scan.size - scan.good_bytes
+            discarded = scan.size - scan.good_bytes
             if not item.was_finished:
-                lines.append(f"  discarded {lost} trailing bytes, {scan.bad_chunks} corrupt chunks")
+                lines.append(f"  kept everything up to byte {scan.good_bytes}, discarded {discarded} trailing bytes")
+            if scan.bad_chunks:
+                lines.append(f"  skipped {scan.bad_chunks} corrupt chunk(s) (CRC or decompression failed)")
             if item.backup is not None:
                 lines.append(f"  rewrote a finished copy; original kept as {item.backup}")
         if self.stale_metadata is not None:
@@ -77,7 +96,19 @@ class RepairReport:
             state = "wrote" if self.metadata_written else "up to date:"
             lines.append(f"{state} {self.bag_dir / METADATA_FILE}")
         lines.append(f"recovered {self.message_count} messages on {len(self.topics)} topics:")
-        lines += [f"  {t.name} [{t.type}]: {t.message_count}" for t in sorted(self.topics, key=lambda t: t.name)]
+        lost = self.lost
+        types = {t.name: t.type for t in self.topics}
+        recovered = {t.name: t.message_count for t in self.topics}
+        for name in sorted(set(recovered) | set(lost or {})):
+            line = f"  {name} [{types.get(name, 'channel lost')}]: {recovered.get(name, 0)}"
+            lines.append(line if lost is None else f"{line}, lost: {lost[name]}")
+        if lost is not None:
+            lines.append(
+                f"lost {sum(lost.values())} messages the recorder had written (its {COUNTS_FILE}; "
+                "not counted: its last take period before the kill)"
+            )
+        elif any(not item.was_finished for item in self.files):
+            lines.append(f"lost: unknown (no readable {COUNTS_FILE} in the bag directory)")
         return "\n".join(lines)
 
 
@@ -155,6 +186,7 @@ def repair_bag(path: str | os.PathLike) -> RepairReport:
         stats.append(FileStats(relative, scan.message_count, scan.start_ns or 0, scan.end_ns))
     report.topics = list(topics.values())
     if bag_dir is not None:
+        report.written = read_counts(bag_dir)
         information = bag_information(report.topics, stats)
         old = bag_dir / METADATA_FILE
         if old.is_file() and not _same_metadata(bag_dir, information):

@@ -4,10 +4,19 @@ Chunks are finished when they exceed ``chunk_size`` and on every :meth:`BagWrite
 (the recorder calls it periodically): a process killed hard leaves a file that is readable up
 to its last finished chunk (``rcm-bag-repair`` then adds the summary and metadata.yaml).
 :meth:`BagWriter.close` writes the summary, the footer and metadata.yaml.
+
+:meth:`BagWriter.write_counts` (the recorder calls it after every take, i.e. far more often than
+it flushes) overwrites ``<bag_dir>/recorder_counts.json`` with the messages written so far per
+topic, one JSON object ``{"counts": {topic: n}}``. After a hard kill, ``rcm-bag-repair`` compares
+it with what it recovered and prints how many messages of each topic were received but lost.
+It is written in place with one ``pwrite`` and never shrinks, so it always holds the whole JSON of
+some take (a single write below one page cannot be torn by a kill); :meth:`BagWriter.close`
+removes it: a finished bag is a plain rosbag2 bag directory.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,6 +32,7 @@ from rcm_surgery.recording.qos import dump_qos, normalize_qos
 
 COMPRESSIONS = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
 LIBRARY = f"rcm_surgery recorder; {LIBRARY_IDENTIFIER}"
+COUNTS_FILE = "recorder_counts.json"  # messages written per topic while recording (module docstring)
 
 
 def create_bag_directory(bag_dir: str | os.PathLike) -> Path:
@@ -114,6 +124,9 @@ class BagWriter:
         self.bag_dir = create_bag_directory(bag_dir)
         self.file = McapBagFile(self.bag_dir / f"{self.bag_dir.name}_0.mcap", chunk_size, compression)
         self.closed = False
+        self._counts_fd: int | None = None
+        self._counts_size = 0  # bytes of the last counts written (the file never shrinks)
+        self._counted = 0  # messages written when the counts were last written
 
     @property
     def topics(self) -> dict[str, TopicRecord]:
@@ -141,6 +154,18 @@ class BagWriter:
         """Finish the open chunk and hand everything to the OS (survives a SIGKILL of this process)."""
         self.file.flush()
 
+    def write_counts(self) -> None:
+        """Overwrite COUNTS_FILE with the messages written so far per topic (nothing if none came since)."""
+        if self.closed or self.file.message_count == self._counted:
+            return
+        if self._counts_fd is None:
+            self._counts_fd = os.open(self.bag_dir / COUNTS_FILE, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        counts = {name: record.message_count for name, record in self.topics.items()}
+        data = json.dumps({"counts": counts}, sort_keys=True).encode("ascii").ljust(self._counts_size)
+        os.pwrite(self._counts_fd, data, 0)  # one write: a kill leaves the old or the new counts, whole
+        self._counts_size = len(data)
+        self._counted = self.file.message_count
+
     def information(self) -> dict[str, Any]:
         return bag_information(list(self.topics.values()), [self.file.stats(self.bag_dir)])
 
@@ -151,4 +176,19 @@ class BagWriter:
             self.file.finish(information)
             write_metadata(self.bag_dir, information)
             self.closed = True
+            if self._counts_fd is not None:
+                os.close(self._counts_fd)
+                self._counts_fd = None
+                (self.bag_dir / COUNTS_FILE).unlink(missing_ok=True)
         return information
+
+
+def read_counts(bag_dir: str | os.PathLike) -> dict[str, int] | None:
+    """The per-topic counts of COUNTS_FILE in ``bag_dir``; None if there is none or it cannot be read."""
+    try:
+        counts = json.loads((Path(bag_dir) / COUNTS_FILE).read_bytes())["counts"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not isinstance(counts, dict):
+        return None
+    return {str(name): int(n) for name, n in counts.items() if isinstance(n, int)}

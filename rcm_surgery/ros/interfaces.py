@@ -23,8 +23,9 @@ from std_msgs.msg import String
 
 from rcm_surgery.recording.qos import QosChoice
 
-# Every cycle's data: reliable so that lockstep never loses a cycle.
-CYCLE_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+# Every cycle's data: reliable so that lockstep never loses a cycle; 200 kept (0.4 s at 500 Hz) so that
+# a subscriber off the CPU for ~0.1 s (a recorder on a loaded machine) is still repaired from the history.
+CYCLE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 # Latched data (trocar, task path, mode): late joiners get the last value.
 LATCHED_QOS = QoSProfile(
     depth=1,
