@@ -273,10 +273,10 @@ def test_a_restarted_controller_takes_the_robot_back_to_operative_without_a_jump
             assert not refused.success and "nullspace_torque" in refused.message, refused.message
             (tmp_path / "restart").mkdir()
             with processes([restart], env, tmp_path / "restart"):
+                # Operative needs the stream alive with an acceptable quality over FRI's last 100 cycles.
                 probe.spin_until(
-                    lambda: run.streams.get("nullspace_torque", {}).get("consecutive_missed") == "0", 60, "alive"
+                    lambda: run.streams.get("nullspace_torque", {}).get("quality") == "PERFECT", 60, "alive again"
                 )
-                _spin_to_sim(probe, run, run.latest_ns + 0.2e9, "0.2 s of the restarted stream")
                 response = probe.call(Trigger, "/lwr/switch_to_operative")
                 assert response.success, response.message
                 probe.spin_until(lambda: run.modes[-1][1] == "operative", 10, "operative")
